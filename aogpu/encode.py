@@ -1,0 +1,51 @@
+"""Stage 4 (GPU): encode the 8 swept values of each cell as a directed solid angle.
+
+``W`` = mean of the 8 values; ``D = sum_o v_o * (-s_o)`` points toward the occluders;
+the cell stores ``(D * W / max(|D|, DIRECTION_EPSILON), W)`` as RGBA32F. Also the packings
+to the engine formats. ``aogpu.reference.encode`` is the numpy mirror.
+"""
+
+from __future__ import annotations
+
+import moderngl
+import numpy as np
+
+from .gl.context import Context
+from .grid import Grid
+
+
+def encode(ctx: Context, grid: Grid, swept: moderngl.Buffer) -> moderngl.Texture3D:
+    """Encode into a new RGBA32F 3D texture with LINEAR filtering and CLAMP_TO_EDGE."""
+    texture = ctx.gl.texture3d(grid.resolution, 4, dtype="f4")
+    texture.filter = (moderngl.LINEAR, moderngl.LINEAR)
+    texture.repeat_x = texture.repeat_y = texture.repeat_z = False
+    shader = ctx.compute("bake/encode.comp")
+    shader["u_res"].value = grid.resolution
+    swept.bind_to_storage_buffer(1)
+    texture.bind_to_image(0, read=False, write=True)
+    shader.run((grid.n_cells + 63) // 64, 1, 1)
+    ctx.gl.memory_barrier()
+    return texture
+
+
+def read_volume(grid: Grid, texture: moderngl.Texture3D) -> np.ndarray:
+    """The texture as (nz, ny, nx, 4) float32."""
+    return np.frombuffer(texture.read(), dtype=np.float32).reshape(grid.shape + (4,)).copy()
+
+
+def pack_rgba16f(data: np.ndarray) -> np.ndarray:
+    """(…, 4) float32 to float16 (RGBA16F). Values are in [-1, 1], far inside float16's range."""
+    return np.asarray(data, dtype=np.float32).astype(np.float16)
+
+
+def pack_rgba8(data: np.ndarray) -> np.ndarray:
+    """(…, 4) float32 to uint8 UNORM: xyz as ``xyz * 0.5 + 0.5``, W as is, rounded to nearest."""
+    d = np.asarray(data, dtype=np.float64)
+    unorm = np.concatenate([d[..., :3] * 0.5 + 0.5, d[..., 3:4]], axis=-1)
+    return np.rint(np.clip(unorm, 0.0, 1.0) * 255.0).astype(np.uint8)
+
+
+def unpack_rgba8(packed: np.ndarray) -> np.ndarray:
+    """Inverse of :func:`pack_rgba8`, to float32."""
+    unorm = np.asarray(packed, dtype=np.float32) / 255.0
+    return np.concatenate([unorm[..., :3] * 2.0 - 1.0, unorm[..., 3:4]], axis=-1)

@@ -1,0 +1,166 @@
+"""The headless GL context: EGL first, OSMesa as the fallback, GL 4.3 core required."""
+
+from __future__ import annotations
+
+import os
+import time
+from typing import Any, Mapping, Optional
+
+import moderngl
+
+from ..errors import ContextError, ShaderError
+from .shaders import build_source
+
+REQUIRED_GL = 430
+BACKENDS = ("egl", "osmesa")
+_PACKAGES = {
+    "egl": "libegl1 and libegl-mesa0 (Mesa) or the NVIDIA driver's EGL",
+    "osmesa": "libosmesa6 (Mesa)",
+}
+
+
+def _create(backend: str) -> tuple[moderngl.Context, Any]:
+    if backend == "egl":
+        return moderngl.create_standalone_context(backend="egl", require=REQUIRED_GL), None
+    if backend == "osmesa":
+        from .osmesa import OSMesaLoader
+
+        loader = OSMesaLoader()
+        try:
+            return moderngl.create_context(standalone=True, require=REQUIRED_GL, context=loader), loader
+        except Exception:
+            loader.release()
+            raise
+    raise ContextError(f"unknown GL backend {backend!r}; choose one of {', '.join(BACKENDS)}")
+
+
+class Context:
+    """A standalone moderngl context plus a cache of compiled programs.
+
+    ``backend`` is ``"egl"``, ``"osmesa"`` or ``None`` (then ``$AOGPU_BACKEND``, else EGL
+    then OSMesa). Raises :class:`ContextError` naming what was tried when nothing works.
+    """
+
+    def __init__(self, backend: Optional[str] = None) -> None:
+        choice = backend or os.environ.get("AOGPU_BACKEND") or None
+        if choice is not None:
+            choice = choice.strip().lower()
+            if choice not in BACKENDS:
+                raise ContextError(
+                    f"unknown GL backend {choice!r} (from "
+                    f"{'argument' if backend else 'AOGPU_BACKEND'}); choose one of {', '.join(BACKENDS)}"
+                )
+        tried = [choice] if choice else list(BACKENDS)
+        failures = []
+        start = time.perf_counter()
+        for name in tried:
+            try:
+                self.gl, self._loader = _create(name)
+            except ContextError:
+                raise
+            except Exception as exc:
+                first = (str(exc).splitlines() or [type(exc).__name__])[0]
+                failures.append(f"{name}: {first} (needs {_PACKAGES[name]})")
+                continue
+            self.backend = name
+            break
+        else:
+            raise ContextError(
+                f"no OpenGL {REQUIRED_GL // 100}.{REQUIRED_GL % 100 // 10} context could be created; tried "
+                + "; ".join(failures)
+            )
+        self.creation_seconds = time.perf_counter() - start
+        self._programs: dict[tuple, Any] = {}
+        self.compile_seconds: dict[str, float] = {}
+
+    # -- device facts -------------------------------------------------------------------
+    @property
+    def renderer(self) -> str:
+        return str(self.gl.info["GL_RENDERER"])
+
+    @property
+    def version(self) -> str:
+        return str(self.gl.info["GL_VERSION"])
+
+    @property
+    def max_3d_texture_size(self) -> int:
+        return int(self.gl.info["GL_MAX_3D_TEXTURE_SIZE"])
+
+    @property
+    def is_software(self) -> bool:
+        r = self.renderer.lower()
+        return "llvmpipe" in r or "softpipe" in r or "swrast" in r
+
+    def limits(self) -> dict[str, Any]:
+        """The limits that matter to a bake, by GL name."""
+        info = self.gl.info
+        keys = [
+            "GL_MAX_3D_TEXTURE_SIZE",
+            "GL_MAX_COMPUTE_WORK_GROUP_SIZE",
+            "GL_MAX_COMPUTE_WORK_GROUP_COUNT",
+            "GL_MAX_COMPUTE_WORK_GROUP_INVOCATIONS",
+            "GL_MAX_COMPUTE_SHARED_MEMORY_SIZE",
+            "GL_MAX_SHADER_STORAGE_BLOCK_SIZE",
+            "GL_MAX_FRAMEBUFFER_WIDTH",
+            "GL_MAX_FRAMEBUFFER_HEIGHT",
+        ]
+        return {k: info[k] for k in keys if k in info}
+
+    # -- programs -------------------------------------------------------------------------
+    def compute(self, name: str, defines: Optional[Mapping[str, object]] = None) -> moderngl.ComputeShader:
+        """A compiled compute shader from ``shaders/NAME``, cached per defines."""
+        key = ("compute", name, tuple(sorted((defines or {}).items())))
+        if key not in self._programs:
+            source = build_source(name, defines)
+            self._programs[key] = self._compile(name, lambda: self.gl.compute_shader(source))
+        return self._programs[key]
+
+    def program(self, vertex: str, fragment: str, geometry: Optional[str] = None,
+                defines: Optional[Mapping[str, object]] = None) -> moderngl.Program:
+        """A compiled render program from ``shaders/`` stage files, cached per defines."""
+        key = ("program", vertex, fragment, geometry, tuple(sorted((defines or {}).items())))
+        if key not in self._programs:
+            sources = dict(
+                vertex_shader=build_source(vertex, defines),
+                fragment_shader=build_source(fragment, defines),
+            )
+            if geometry:
+                sources["geometry_shader"] = build_source(geometry, defines)
+            self._programs[key] = self._compile(fragment, lambda: self.gl.program(**sources))
+        return self._programs[key]
+
+    def _compile(self, name: str, make):
+        start = time.perf_counter()
+        try:
+            prog = make()
+        except Exception as exc:
+            raise ShaderError(f"GLSL compile/link of {name} failed: {exc}") from None
+        self.compile_seconds[name] = self.compile_seconds.get(name, 0.0) + time.perf_counter() - start
+        return prog
+
+    def release(self) -> None:
+        """Release every program and the context itself."""
+        for prog in self._programs.values():
+            prog.release()
+        self._programs.clear()
+        self.gl.release()
+        if self._loader is not None:
+            self._loader.release()
+            self._loader = None
+
+    def __enter__(self) -> "Context":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.release()
+
+
+_default: Optional[Context] = None
+
+
+def default_context() -> Context:
+    """The process-wide context that ``aogpu.bake`` uses when none is given."""
+    global _default
+    if _default is None:
+        _default = Context()
+    return _default
