@@ -21,8 +21,9 @@ def small_cap_form_factor(cos_theta: np.ndarray, cos_alpha: np.ndarray) -> np.nd
         sin_theta = np.sqrt(np.maximum(1.0 - cos_theta * cos_theta, 1e-12))
         x = cos_alpha / sin_alpha
         y = np.clip(-x * cos_theta / sin_theta, -1.0, 1.0)
-        sin_theta_sqrt_y = sin_theta * np.sqrt(1.0 - y * y)
-        ff = (cos_theta * np.arccos(y) - x * sin_theta_sqrt_y) * sin2_alpha + np.arctan2(sin_theta_sqrt_y, x)
+        sqrt_y = np.sqrt(1.0 - y * y)
+        sin_theta_sqrt_y = sin_theta * sqrt_y
+        ff = (cos_theta * np.arctan2(sqrt_y, y) - x * sin_theta_sqrt_y) * sin2_alpha + np.arctan2(sin_theta_sqrt_y, x)
         partial = np.clip(ff / np.pi, 0.0, 1.0)
     return np.where(above, cos_theta * sin2_alpha, np.where(below, 0.0, partial))
 

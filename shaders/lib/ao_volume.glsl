@@ -31,8 +31,10 @@ float aoSmallCapFormFactor(float cosTheta, float cosAlpha)
     float sinTheta = sqrt(max(1.0 - cosTheta * cosTheta, 1e-12));
     float x = cosAlpha / sinAlpha;                 // cot(alpha); sinAlpha > |cosTheta| >= 0 here
     float y = clamp(-x * cosTheta / sinTheta, -1.0, 1.0);
-    float sinThetaSqrtY = sinTheta * sqrt(1.0 - y * y);
-    float ff = (cosTheta * acos(y) - x * sinThetaSqrtY) * sin2Alpha + atan(sinThetaSqrtY, x);
+    float sqrtY = sqrt(1.0 - y * y);
+    float sinThetaSqrtY = sinTheta * sqrtY;
+    // acos(y) written as atan(sqrt(1 - y^2), y): some drivers' acos is only good to ~1e-4.
+    float ff = (cosTheta * atan(sqrtY, y) - x * sinThetaSqrtY) * sin2Alpha + atan(sinThetaSqrtY, x);
     return clamp(ff * (1.0 / AO_PI), 0.0, 1.0);
 }
 

@@ -1,0 +1,30 @@
+#version 430
+// Evaluate the engine-facing AO functions at a list of inputs, so tests and benchmarks can
+// compare the GLSL library with its numpy mirror (aogpu/evaluate.py).
+//   EVAL_MODE 0: aoDirectedOcclusion(dsa[i], normal[i])
+//   EVAL_MODE 1: aoVolumeOcclusionLocal(u_volume, position[i].xyz, normal[i])  (uvw space)
+#include "lib/ao_volume.glsl"
+
+#ifndef EVAL_MODE
+#define EVAL_MODE 0
+#endif
+
+layout(local_size_x = 64) in;
+layout(std430, binding = 0) readonly buffer Inputs { vec4 inputs[]; };   // per item: a, normal
+layout(std430, binding = 1) writeonly buffer Outputs { float outputs[]; };
+uniform sampler3D u_volume;
+uniform int u_count;
+
+void main()
+{
+    int i = int(gl_GlobalInvocationID.x);
+    if (i >= u_count)
+        return;
+    vec4 a = inputs[2 * i];
+    vec3 n = inputs[2 * i + 1].xyz;
+#if EVAL_MODE == 0
+    outputs[i] = aoDirectedOcclusion(a, n);
+#else
+    outputs[i] = aoVolumeOcclusionLocal(u_volume, a.xyz, n);
+#endif
+}
