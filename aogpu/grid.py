@@ -64,8 +64,10 @@ def parse_resolution(resolution: Resolution) -> tuple[int, int, int]:
     """
     if isinstance(resolution, (bool, np.bool_)):
         raise GridError(f"resolution must be an int or (nx, ny, nz), not {resolution!r}")
-    if isinstance(resolution, (int, np.integer)):
+    if isinstance(resolution, (int, np.integer, float, np.floating)):
         values = [resolution] * 3
+    elif isinstance(resolution, (str, bytes)):
+        raise GridError(f"resolution must be a whole number of cells or (nx, ny, nz), not {resolution!r}")
     else:
         try:
             values = list(resolution)

@@ -62,7 +62,7 @@ def _from_trimesh(obj: Any, name: str) -> tuple[np.ndarray, np.ndarray]:
         # Flatten with each node's transform applied.
         geoms = [g for g in obj.dump(concatenate=False) if isinstance(g, trimesh.Trimesh)]
         if not geoms:
-            raise MeshError(f"{name}: the scene holds no triangle meshes")
+            raise MeshError(f"{name}: no triangles found; the file holds no triangle meshes")
         obj = trimesh.util.concatenate(geoms)
     if not isinstance(obj, trimesh.Trimesh):
         raise MeshError(
