@@ -85,6 +85,18 @@ def bake(mesh: MeshSource, resolution: Resolution = 32, *, eps: float = DEFAULT_
     ctx = context or default_context()
     check_settings(combine, grid, ctx)
     timings: dict[str, float] = {}
+    ctx.make_current()
+    data, octants = _run_stages(ctx, grid, m, two_sided, combine, keep_octants, timings)
+    timings["total"] = sum(timings[s] for s in STAGES)
+    settings = bake_settings(m, grid, eps=eps, explicit_bounds=bounds is not None, two_sided=two_sided,
+                             combine=combine, method="gpu-sweep")
+    settings["gl_renderer"] = ctx.renderer
+    return AOVolume(data=data, bounds=grid.bounds.copy(), settings=settings, octants=octants,
+                    timings=timings)
+
+
+def _run_stages(ctx: Context, grid: Grid, m: Mesh, two_sided: bool, combine: str, keep_octants: bool,
+                timings: dict) -> tuple[np.ndarray, Optional[np.ndarray]]:
     resources = []
     try:
         with _stage(ctx, timings, "upload"):
@@ -105,9 +117,4 @@ def bake(mesh: MeshSource, resolution: Resolution = 32, *, eps: float = DEFAULT_
     finally:
         for r in resources:
             r.release()
-    timings["total"] = sum(timings[s] for s in STAGES)
-    settings = bake_settings(m, grid, eps=eps, explicit_bounds=bounds is not None, two_sided=two_sided,
-                             combine=combine, method="gpu-sweep")
-    settings["gl_renderer"] = ctx.renderer
-    return AOVolume(data=data, bounds=grid.bounds.copy(), settings=settings, octants=octants,
-                    timings=timings)
+    return data, octants

@@ -15,6 +15,7 @@ def _run(ctx: Context, mode: int, first: np.ndarray, normals: np.ndarray,
     packed[:, 0, : first.shape[1]] = first
     packed[:, 1, :3] = normals
     shader = ctx.compute("tools/evaluate_points.comp", {"EVAL_MODE": mode})
+    ctx.make_current()
     inputs = ctx.gl.buffer(packed.tobytes())
     outputs = ctx.gl.buffer(reserve=4 * max(n, 1))
     try:
@@ -41,6 +42,7 @@ def volume_occlusion_gpu(ctx: Context, data: np.ndarray, bounds: np.ndarray, poi
                          normals: np.ndarray) -> np.ndarray:
     """GLSL ``aoVolumeOcclusionLocal`` on an RGBA32F texture made from ``data`` (nz, ny, nx, 4)."""
     nz, ny, nx = data.shape[:3]
+    ctx.make_current()
     tex = ctx.gl.texture3d((nx, ny, nz), 4, np.ascontiguousarray(data, np.float32).tobytes(), dtype="f4")
     tex.filter = (moderngl.LINEAR, moderngl.LINEAR)
     tex.repeat_x = tex.repeat_y = tex.repeat_z = False

@@ -106,6 +106,14 @@ class Context:
         ]
         return {k: info[k] for k in keys if k in info}
 
+    def make_current(self) -> None:
+        """Make this context current and leave it so (cheap when it already is).
+
+        Needed only when one process holds several contexts: Mesa's EGL and OSMesa share one
+        dispatch table. moderngl's ``with ctx:`` would restore "no context" on exit.
+        """
+        self.gl.__enter__()
+
     # -- programs -------------------------------------------------------------------------
     def compute(self, name: str, defines: Optional[Mapping[str, object]] = None) -> moderngl.ComputeShader:
         """A compiled compute shader from ``shaders/NAME``, cached per defines."""
@@ -132,6 +140,7 @@ class Context:
     def _compile(self, name: str, make):
         start = time.perf_counter()
         try:
+            self.make_current()
             prog = make()
         except Exception as exc:
             raise ShaderError(f"GLSL compile/link of {name} failed: {exc}") from None

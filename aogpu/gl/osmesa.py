@@ -48,6 +48,7 @@ class OSMesaLoader:
         lib.OSMesaGetProcAddress.restype = ctypes.c_void_p
         lib.OSMesaGetProcAddress.argtypes = [ctypes.c_char_p]
         lib.OSMesaDestroyContext.argtypes = [ctypes.c_void_p]
+        lib.OSMesaGetCurrentContext.restype = ctypes.c_void_p
         attribs = (ctypes.c_int * 11)(
             _OSMESA_FORMAT, _OSMESA_RGBA, _OSMESA_DEPTH_BITS, 24,
             _OSMESA_PROFILE, _OSMESA_CORE_PROFILE,
@@ -62,6 +63,16 @@ class OSMesaLoader:
             lib.OSMesaDestroyContext(self._ctx)
             self._ctx = None
             raise OSError("OSMesaMakeCurrent failed")
+
+    def __enter__(self) -> "OSMesaLoader":
+        # Mesa's EGL and OSMesa share one dispatch table, so a process holding both kinds of
+        # context must make this one current before each use (moderngl's `with ctx:`).
+        self._lib.OSMesaMakeCurrent(self._ctx, self._buffer, _GL_UNSIGNED_BYTE, 1, 1)
+        return self
+
+    def __exit__(self, *exc) -> None:
+        # Nothing to restore: every aogpu entry point enters its own context first.
+        return None
 
     def load_opengl_function(self, name: str) -> int:
         return self._lib.OSMesaGetProcAddress(name.encode()) or 0

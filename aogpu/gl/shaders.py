@@ -8,6 +8,7 @@ chain. Defines are injected right after the ``#version`` line.
 
 from __future__ import annotations
 
+import importlib.util
 import re
 from functools import lru_cache
 from importlib import resources
@@ -27,15 +28,29 @@ def shader_root() -> Path:
     checkout = Path(__file__).resolve().parents[2] / "shaders"
     if (checkout / _MARKER).is_file():
         return checkout
-    try:
-        packaged = Path(str(resources.files("aogpu.shaders")))
-    except (ModuleNotFoundError, TypeError):
-        packaged = None
-    if packaged is not None and (packaged / _MARKER).is_file():
-        return packaged
+    for packaged in _packaged_roots():
+        if (packaged / _MARKER).is_file():
+            return packaged
     raise ShaderError(
         "cannot find aogpu's GLSL sources (shaders/); reinstall aogpu or run from a full checkout"
     )
+
+
+def _packaged_roots() -> list[Path]:
+    # `aogpu.shaders` is a namespace package (the tree holds no Python), so ask for its
+    # search locations rather than a single resources path.
+    try:
+        spec = importlib.util.find_spec("aogpu.shaders")
+    except ModuleNotFoundError:
+        return []
+    if spec is None:
+        return []
+    roots = [Path(p) for p in (spec.submodule_search_locations or [])]
+    try:
+        roots.append(Path(str(resources.files("aogpu.shaders"))))
+    except (ModuleNotFoundError, TypeError):
+        pass
+    return roots
 
 
 def read_source(name: str, root: Optional[Path] = None) -> str:

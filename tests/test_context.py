@@ -1,0 +1,60 @@
+"""Context creation: backend choice, OSMesa fallback and the error when nothing works."""
+
+from __future__ import annotations
+
+import ctypes.util
+
+import numpy as np
+import pytest
+
+import aogpu
+from aogpu import Context, ContextError
+from aogpu.gl import context as context_module
+
+
+def test_default_context_is_gl43_or_newer(ctx):
+    major, minor = (int(x) for x in ctx.version.split()[0].split(".")[:2])
+    assert (major, minor) >= (4, 3)
+    assert ctx.backend in ("egl", "osmesa")
+    assert ctx.renderer and ctx.max_3d_texture_size >= 256
+    assert "GL_MAX_COMPUTE_WORK_GROUP_SIZE" in ctx.limits()
+
+
+def test_programs_are_compiled_once_per_defines(ctx):
+    a = ctx.compute("bake/encode.comp")
+    assert ctx.compute("bake/encode.comp") is a
+    b = ctx.compute("bake/sweep_rows.comp", {"AO_COMBINE": 1})
+    assert ctx.compute("bake/sweep_rows.comp", {"AO_COMBINE": 1}) is b
+    assert ctx.compute("bake/sweep_rows.comp", {"AO_COMBINE": 0}) is not b
+
+
+def test_environment_variable_picks_the_backend(monkeypatch):
+    monkeypatch.setenv("AOGPU_BACKEND", "egl")
+    with Context() as c:
+        assert c.backend == "egl"
+    monkeypatch.setenv("AOGPU_BACKEND", "metal")
+    with pytest.raises(ContextError, match="unknown GL backend 'metal'.*AOGPU_BACKEND"):
+        Context()
+
+
+@pytest.mark.skipif(ctypes.util.find_library("OSMesa") is None, reason="libosmesa6 not installed")
+def test_osmesa_backend_bakes_like_egl(ctx):
+    import trimesh
+
+    with Context("osmesa") as c:
+        assert c.backend == "osmesa"
+        vol = aogpu.bake(trimesh.creation.icosphere(), 12, context=c)
+    np.testing.assert_allclose(vol.data, aogpu.bake(trimesh.creation.icosphere(), 12, context=ctx).data,
+                               atol=1e-6)
+
+
+def test_error_lists_what_was_tried(monkeypatch):
+    def fail(name):
+        raise RuntimeError(f"no {name} display")
+    monkeypatch.delenv("AOGPU_BACKEND", raising=False)
+    monkeypatch.setattr(context_module, "_create", fail)
+    with pytest.raises(ContextError) as info:
+        Context()
+    msg = str(info.value)
+    assert "egl: no egl display" in msg and "osmesa: no osmesa display" in msg
+    assert "libegl1" in msg and "libosmesa6" in msg and "4.3" in msg
