@@ -104,6 +104,17 @@ def cmd_demo(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_bench_stages(args: argparse.Namespace) -> int:
+    from .bench.stages import main as bench_main
+
+    meshes = [Path(m) for m in args.meshes]
+    for m in meshes:
+        if not m.is_file():
+            raise OutputError(f"benchmark mesh not found: {m}")
+    print(bench_main(meshes, args.resolutions, args.repeats, args.backend))
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _OneLineParser(prog="aogpu", description="Bake directional ambient-occlusion volumes on the GPU.")
     parser.add_argument("--backend", choices=["egl", "osmesa"], default=None,
@@ -126,6 +137,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("-r", "--resolution", type=_resolution, default=32)
     p.add_argument("-o", "--out", default="aogpu-demo.png", help="output PNG (default aogpu-demo.png)")
     p.set_defaults(func=cmd_demo)
+
+    bench = sub.add_parser("bench", help="benchmarks that print tables")
+    bench_sub = bench.add_subparsers(dest="bench", required=True, parser_class=_OneLineParser)
+    p = bench_sub.add_parser("stages", help="median time per bake stage per mesh and resolution")
+    p.add_argument("meshes", nargs="+", help="mesh files")
+    p.add_argument("-r", "--resolutions", type=int, nargs="+", default=[32, 64])
+    p.add_argument("-n", "--repeats", type=int, default=20)
+    p.set_defaults(func=cmd_bench_stages)
     return parser
 
 

@@ -1,0 +1,1 @@
+"""Benchmark commands. Each prints a table; nothing here is asserted by tests."""
