@@ -15,7 +15,7 @@ from .grid import COMBINE_MODES, DEFAULT_EPS, Grid, Resolution, grown_bounds, pa
 from .errors import GridError
 from .mesh import Mesh, MeshSource, load_mesh
 from .sweep import combine_define, read_swept, sweep
-from .voxelize import upload, voxelize
+from .voxelize import choose_method, upload, voxelize
 from .volume import AOVolume
 
 STAGES = ("upload", "voxelize", "sweep", "encode", "readback")
@@ -71,36 +71,39 @@ def _stage(ctx: Context, timings: dict, name: str) -> Iterator[None]:
 def bake(mesh: MeshSource, resolution: Resolution = 32, *, eps: float = DEFAULT_EPS,
          bounds: Optional[Sequence[Sequence[float]]] = None, two_sided: bool = False,
          combine: str = "willmott", keep_octants: bool = False,
-         context: Optional[Context] = None) -> AOVolume:
+         voxelize_method: Optional[str] = None, context: Optional[Context] = None) -> AOVolume:
     """Bake a directional-occlusion volume on the GPU.
 
     ``mesh``: a path, ``trimesh.Trimesh`` or ``(vertices, faces)``. ``resolution``: int or
     ``(nx, ny, nz)``. ``eps`` grows the mesh box (ignored with explicit ``bounds``, (2, 3)
     mesh units). ``two_sided`` seeds back faces too. ``combine`` names the sweep's combine
-    function (see ``aogpu.grid.COMBINE_MODES``). Returns an :class:`AOVolume` whose
+    function (see ``aogpu.grid.COMBINE_MODES``). ``voxelize_method`` is ``"raster"`` or
+    ``"columns"`` (default: per device, see :func:`aogpu.voxelize.choose_method`). Returns an :class:`AOVolume` whose
     ``timings`` hold seconds per stage.
     """
     m = load_mesh(mesh)
     grid = make_grid(m, resolution, eps, bounds)
     ctx = context or default_context()
     check_settings(combine, grid, ctx)
+    method = choose_method(ctx, voxelize_method)
     timings: dict[str, float] = {}
     ctx.make_current()
-    data, octants = _run_stages(ctx, grid, m, two_sided, combine, keep_octants, timings)
+    data, octants = _run_stages(ctx, grid, m, method, two_sided, combine, keep_octants, timings)
     timings["total"] = sum(timings[s] for s in STAGES)
     settings = bake_settings(m, grid, eps=eps, explicit_bounds=bounds is not None, two_sided=two_sided,
                              combine=combine, method="gpu-sweep")
     settings["gl_renderer"] = ctx.renderer
+    settings["voxelize_method"] = method
     return AOVolume(data=data, bounds=grid.bounds.copy(), settings=settings, octants=octants,
                     timings=timings)
 
 
-def _run_stages(ctx: Context, grid: Grid, m: Mesh, two_sided: bool, combine: str, keep_octants: bool,
-                timings: dict) -> tuple[np.ndarray, Optional[np.ndarray]]:
+def _run_stages(ctx: Context, grid: Grid, m: Mesh, method: str, two_sided: bool, combine: str,
+                keep_octants: bool, timings: dict) -> tuple[np.ndarray, Optional[np.ndarray]]:
     resources = []
     try:
         with _stage(ctx, timings, "upload"):
-            mesh_gpu = upload(ctx, grid, m)
+            mesh_gpu = upload(ctx, grid, m, method)
             resources.append(mesh_gpu)
         with _stage(ctx, timings, "voxelize"):
             coverage = voxelize(ctx, grid, mesh_gpu, two_sided)

@@ -24,13 +24,15 @@ class Mesh:
     """A validated triangle mesh.
 
     ``vertices`` is (V, 3) float64 and ``faces`` (F, 3) int64, every face with non-zero area.
-    ``dropped_faces`` counts the zero-area triangles removed on input.
+    ``dropped_faces`` counts the zero-area triangles removed on input. ``normals`` (F, 3) are
+    the unit face normals (right-handed winding), computed once on validation.
     """
 
     vertices: np.ndarray
     faces: np.ndarray
     name: str = "mesh"
     dropped_faces: int = 0
+    normals: np.ndarray | None = field(default=None, repr=False, compare=False)
     _digest: list = field(default_factory=list, repr=False, compare=False)
 
     @property
@@ -161,11 +163,21 @@ def _validate(vertices: Any, faces: Any, name: str) -> Mesh:
             f"{name}: {n_bad} vertices used by faces have NaN or Inf coordinates; "
             "remove or repair them"
         )
-    tri = v[f]
-    cross = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
-    area2 = np.linalg.norm(cross, axis=1)
+    cross = triangle_cross(v, f)
+    area2 = np.sqrt(np.einsum("ij,ij->i", cross, cross))
     diag2 = float(np.sum((used.max(axis=0) - used.min(axis=0)) ** 2))
     keep = area2 > 2.0 * DEGENERATE_AREA_FRACTION * diag2
     if not keep.any():
         raise MeshError(f"{name}: all {len(f)} triangles have zero area; nothing can occlude")
-    return Mesh(vertices=v, faces=f[keep], name=name, dropped_faces=int((~keep).sum()))
+    normals = cross[keep] / area2[keep, None]
+    return Mesh(vertices=v, faces=f[keep], name=name, dropped_faces=int((~keep).sum()), normals=normals)
+
+
+def triangle_cross(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """``(b - a) x (c - a)`` per face, (F, 3) float64 (written out: np.cross is slow)."""
+    a, b, c = (vertices[faces[:, k]] for k in range(3))
+    e1 = b - a
+    e2 = c - a
+    return np.stack([e1[:, 1] * e2[:, 2] - e1[:, 2] * e2[:, 1],
+                     e1[:, 2] * e2[:, 0] - e1[:, 0] * e2[:, 2],
+                     e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]], axis=1)

@@ -1,39 +1,52 @@
 """Stage 2 (GPU): conservative voxelisation into per-cell, per-octant seeds.
 
-A geometry shader projects each triangle along its dominant axis and emits the quad of the
-grid columns its closed box touches; the fragment shader runs an exact closed
-triangle/box test on the cells of each column and writes, with atomic max,
+Each triangle is projected along its dominant axis; every grid column its closed box
+touches in that plane walks the cells its plane can reach and runs an exact closed
+triangle/box test on each, writing with atomic max
 
 * ``seeds[o, z, y, x]`` = max over the cell's triangles of ``max(0, n_hat . s_o) / sqrt(3)``
   (two-sided: ``|n_hat . s_o| / sqrt(3)``), and
 * ``covered[z, y, x]`` = 1 where any triangle meets the cell.
 
-``aogpu.reference.voxelize`` is the float64 mirror.
+Two ways to enumerate the (triangle, column) pairs, with identical results:
+
+* ``"raster"``: a geometry shader emits each triangle's column quad and the rasteriser makes
+  one fragment per column (``voxelize.vert/.geom/.frag``). Hardware rasterisers love this.
+* ``"columns"``: a compute shader runs one invocation per pair, the pairs laid out by a
+  prefix sum over triangles (``voxelize_columns.comp``). On CPU devices such as llvmpipe
+  the per-primitive cost of the geometry stage dominates, and this is several times faster.
+
+``aogpu.reference.voxelize`` is the float64 mirror of both.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 
+import os
+
 import moderngl
 import numpy as np
 
+from .errors import GridError
 from .gl.context import Context
 from .grid import Grid, N_OCTANTS
-from .mesh import Mesh
+from .mesh import Mesh, triangle_cross
+
+VOXELIZE_METHODS = ("raster", "columns")
 
 
 @dataclass
 class MeshUpload:
-    """A mesh on the GPU in one grid's coordinates."""
+    """A mesh on the GPU in one grid's coordinates, laid out for one voxelisation method."""
 
-    vbo: moderngl.Buffer
-    ibo: moderngl.Buffer
-    normals: moderngl.Buffer
+    method: str
     n_faces: int
+    buffers: dict[str, moderngl.Buffer]
+    n_pairs: int = 0
 
     def release(self) -> None:
-        for b in (self.vbo, self.ibo, self.normals):
+        for b in self.buffers.values():
             b.release()
 
 
@@ -51,9 +64,10 @@ class Coverage:
 
 def face_normals(mesh: Mesh) -> np.ndarray:
     """Unit face normals (F, 3) float64, from the float64 mesh (right-handed winding)."""
-    tri = mesh.triangles
-    n = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
-    return n / np.linalg.norm(n, axis=1, keepdims=True)
+    if mesh.normals is not None:
+        return mesh.normals
+    cross = triangle_cross(mesh.vertices, mesh.faces)
+    return cross / np.linalg.norm(cross, axis=1, keepdims=True)
 
 
 def grid_vertices(grid: Grid, mesh: Mesh) -> np.ndarray:
@@ -64,47 +78,119 @@ def grid_vertices(grid: Grid, mesh: Mesh) -> np.ndarray:
     return grid.to_grid(mesh.vertices).astype(np.float32)
 
 
-def upload(ctx: Context, grid: Grid, mesh: Mesh) -> MeshUpload:
+def choose_method(ctx: Context, method: str | None = None) -> str:
+    """``method``, else ``$AOGPU_VOXELIZE``, else ``"columns"`` on CPU devices, ``"raster"`` on GPUs."""
+    chosen = method or os.environ.get("AOGPU_VOXELIZE") or ("columns" if ctx.is_software else "raster")
+    if chosen not in VOXELIZE_METHODS:
+        raise GridError(f"unknown voxelisation method {chosen!r}; choose one of {', '.join(VOXELIZE_METHODS)}")
+    return chosen
+
+
+def column_pairs(grid: Grid, tri: np.ndarray, normals: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per triangle (F, 3, 3) in grid coordinates with mesh-space unit ``normals`` (F, 3):
+    projection axis (F,), first column (F, 2) and column counts (F, 2), int64 -- the columns
+    of the closed box in the projection plane, clipped to the grid."""
+    # The grid-space normal is the mesh-space one scaled by the cell size; its largest
+    # component picks the axis that makes the fewest cells per column (any axis is correct).
+    an = np.abs(normals * grid.cell_size)
+    axis = np.where((an[:, 0] >= an[:, 1]) & (an[:, 0] >= an[:, 2]), 0, np.where(an[:, 1] >= an[:, 2], 1, 2))
+    plane_axes = np.array([[1, 2], [2, 0], [0, 1]])[axis]  # (u, v) as projectToPlane in GLSL
+    res = np.array(grid.resolution)
+    # np.minimum over the corners: a reduction along the short axis is several times slower.
+    corner_lo = np.minimum(np.minimum(tri[:, 0], tri[:, 1]), tri[:, 2])
+    corner_hi = np.maximum(np.maximum(tri[:, 0], tri[:, 1]), tri[:, 2])
+    box_lo = np.take_along_axis(corner_lo, plane_axes, axis=1)
+    box_hi = np.take_along_axis(corner_hi, plane_axes, axis=1)
+    lo = np.maximum(np.ceil(box_lo) - 1, 0).astype(np.int64)
+    hi = np.minimum(np.floor(box_hi) + 1, res[plane_axes]).astype(np.int64)
+    return axis, lo, np.maximum(hi - lo, 0)
+
+
+def upload(ctx: Context, grid: Grid, mesh: Mesh, method: str = "raster") -> MeshUpload:
+    """Put the mesh on the GPU for ``method``; the CPU work here is O(faces) numpy."""
     gl = ctx.gl
-    return MeshUpload(
-        vbo=gl.buffer(grid_vertices(grid, mesh).tobytes()),
-        ibo=gl.buffer(mesh.faces.astype(np.uint32).tobytes()),
-        normals=gl.buffer(face_normals(mesh).astype(np.float32).tobytes()),
-        n_faces=len(mesh.faces),
-    )
+    verts = grid_vertices(grid, mesh)
+    normals64 = face_normals(mesh)
+    normals = normals64.astype(np.float32)
+    if method == "raster":
+        return MeshUpload(method, len(mesh.faces), {
+            "vbo": gl.buffer(verts.tobytes()),
+            "ibo": gl.buffer(mesh.faces.astype(np.uint32).tobytes()),
+            "normals": gl.buffer(normals.tobytes()),
+        })
+    tri = verts[mesh.faces]
+    axis, first, count = column_pairs(grid, tri, normals64)
+    per_tri = count[:, 0] * count[:, 1]
+    start = np.zeros(len(tri) + 1, dtype=np.int64)
+    np.cumsum(per_tri, out=start[1:])
+    if start[-1] >= 2 ** 32:
+        raise GridError(f"{start[-1]} triangle/column pairs exceed 2^32; lower the resolution")
+    packed = np.empty((len(tri), 4, 4), dtype=np.float32)
+    packed[:, :3, :3] = tri
+    packed[:, 3, :3] = normals
+    packed[:, 0, 3] = axis
+    packed[:, 1, 3] = first[:, 0]
+    packed[:, 2, 3] = first[:, 1]
+    packed[:, 3, 3] = count[:, 0]
+    return MeshUpload(method, len(mesh.faces), {
+        "triangles": gl.buffer(packed.tobytes()),
+        "pair_start": gl.buffer(start.astype(np.uint32).tobytes()),
+    }, n_pairs=int(start[-1]))
 
 
 def voxelize(ctx: Context, grid: Grid, mesh_gpu: MeshUpload, two_sided: bool = False) -> Coverage:
-    """Rasterise the uploaded mesh into fresh coverage buffers."""
+    """Rasterise the uploaded mesh into fresh coverage buffers, by the upload's method."""
     gl = ctx.gl
-    program = ctx.program("bake/voxelize.vert", "bake/voxelize.frag", "bake/voxelize.geom",
-                          defines={"AO_TWO_SIDED": int(bool(two_sided))})
-    nx, ny, nz = grid.resolution
-    side = max(nx, ny, nz)
-    program["u_res"].value = (nx, ny, nz)
-    program["u_plane_size"].value = float(side)
-
     seeds = gl.buffer(reserve=4 * N_OCTANTS * grid.n_cells)
     covered = gl.buffer(reserve=4 * grid.n_cells)
     seeds.clear()
     covered.clear()
     seeds.bind_to_storage_buffer(0)
     covered.bind_to_storage_buffer(1)
-    mesh_gpu.normals.bind_to_storage_buffer(2)
+    defines = {"AO_TWO_SIDED": int(bool(two_sided))}
+    if mesh_gpu.method == "raster":
+        _voxelize_raster(ctx, grid, mesh_gpu, defines)
+    else:
+        _voxelize_columns(ctx, grid, mesh_gpu, defines)
+    gl.memory_barrier()
+    return Coverage(seeds=seeds, covered=covered)
 
-    vao = gl.vertex_array(program, [(mesh_gpu.vbo, "3f", "in_grid")], index_buffer=mesh_gpu.ibo,
-                          index_element_size=4)
+
+def _voxelize_raster(ctx: Context, grid: Grid, mesh_gpu: MeshUpload, defines: dict) -> None:
+    gl = ctx.gl
+    program = ctx.program("bake/voxelize.vert", "bake/voxelize.frag", "bake/voxelize.geom", defines=defines)
+    side = max(grid.resolution)
+    program["u_res"].value = grid.resolution
+    program["u_plane_size"].value = float(side)
+    mesh_gpu.buffers["normals"].bind_to_storage_buffer(2)
+    vao = gl.vertex_array(program, [(mesh_gpu.buffers["vbo"], "3f", "in_grid")],
+                          index_buffer=mesh_gpu.buffers["ibo"], index_element_size=4)
     fbo = gl.empty_framebuffer((side, side))
     try:
         fbo.use()
         gl.viewport = (0, 0, side, side)
         gl.disable(moderngl.DEPTH_TEST | moderngl.CULL_FACE | moderngl.BLEND)
         vao.render(moderngl.TRIANGLES, vertices=3 * mesh_gpu.n_faces)
-        gl.memory_barrier()
     finally:
         vao.release()
         fbo.release()
-    return Coverage(seeds=seeds, covered=covered)
+
+
+_MAX_GROUPS_X = 65535
+
+
+def _voxelize_columns(ctx: Context, grid: Grid, mesh_gpu: MeshUpload, defines: dict) -> None:
+    if mesh_gpu.n_pairs == 0:
+        return
+    shader = ctx.compute("bake/voxelize_columns.comp", defines)
+    shader["u_res"].value = grid.resolution
+    shader["u_pairs"].value = mesh_gpu.n_pairs
+    shader["u_triangles"].value = mesh_gpu.n_faces
+    mesh_gpu.buffers["triangles"].bind_to_storage_buffer(2)
+    mesh_gpu.buffers["pair_start"].bind_to_storage_buffer(3)
+    groups = (mesh_gpu.n_pairs + 63) // 64
+    gx = min(groups, _MAX_GROUPS_X)
+    shader.run(gx, (groups + gx - 1) // gx, 1)
 
 
 def read_seeds(grid: Grid, coverage: Coverage) -> np.ndarray:

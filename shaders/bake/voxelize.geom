@@ -1,5 +1,5 @@
 #version 430
-// Conservative voxelisation, step 1: project each triangle along its dominant axis and emit
+// Conservative voxelisation (raster path), step 1: project each triangle along its dominant axis and emit
 // the quad of every pixel (grid column) its closed box touches. The fragment shader then
 // runs the exact triangle/box test, so the quad only has to be a superset.
 #include "bake/voxelize_common.glsl"
@@ -42,14 +42,7 @@ void main()
     int t = gl_PrimitiveIDIn;
     vec3 n = vec3(normals[3 * t], normals[3 * t + 1], normals[3 * t + 2]);
     float seeds[8];
-    for (int o = 0; o < 8; ++o) {
-        float d = dot(n, aoOctantSign(o)) * 0.57735026918962576;  // 1 / sqrt(3)
-#if AO_TWO_SIDED
-        seeds[o] = clamp(abs(d), 0.0, 1.0);
-#else
-        seeds[o] = clamp(d, 0.0, 1.0);
-#endif
-    }
+    octantSeeds(n, seeds);
 
     vec2 pa = projectToPlane(a, axis), pb = projectToPlane(b, axis), pc = projectToPlane(c, axis);
     vec2 lo = ceil(min(pa, min(pb, pc))) - 1.0;

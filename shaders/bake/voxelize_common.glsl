@@ -45,3 +45,65 @@ bool triangleTouchesBox(vec3 center, float h, vec3 a, vec3 b, vec3 c)
     }
     return true;
 }
+
+// Seeds of a face with unit normal n: max(0, n . s_o) / sqrt(3), or |n . s_o| / sqrt(3)
+// when AO_TWO_SIDED (aogpu/reference/voxelize.py: octant_seeds).
+void octantSeeds(vec3 n, out float seeds[8])
+{
+    for (int o = 0; o < 8; ++o) {
+        float d = dot(n, aoOctantSign(o)) * 0.57735026918962576;  // 1 / sqrt(3)
+#if AO_TWO_SIDED
+        seeds[o] = clamp(abs(d), 0.0, 1.0);
+#else
+        seeds[o] = clamp(d, 0.0, 1.0);
+#endif
+    }
+}
+
+#ifdef AO_VOXELIZE_WRITES
+layout(std430, binding = 0) buffer Seeds { uint seeds[]; };      // [o][z][y][x], float bits
+layout(std430, binding = 1) buffer Covered { uint covered[]; };  // [z][y][x], 0 or 1
+
+float depthOf(vec3 p, int axis) { return axis == 0 ? p.x : (axis == 1 ? p.y : p.z); }
+
+// Test every cell of column `pix` (in the projection plane of `axis`) that the triangle's
+// plane can reach over the column's closed square, and record coverage and seeds with
+// atomic max. Seeds are non-negative floats, so their bit patterns order like the values
+// and atomicMax on uint is exact. One extra cell each side absorbs float rounding.
+void voxelizeColumn(ivec2 pix, int axis, vec3 a, vec3 b, vec3 c, float faceSeeds[8])
+{
+    int depthRes = int(depthOf(vec3(u_res), axis));
+    vec3 n = cross(b - a, c - a);
+    vec2 nuv = projectToPlane(n, axis);
+    float nw = depthOf(n, axis);
+    vec2 auv = projectToPlane(a, axis);
+    float aw = depthOf(a, axis);
+    float wlo = -1e30, whi = 1e30;
+    if (nw != 0.0) {  // zero only for a triangle that collapsed in float32: test its whole range
+        wlo = 1e30;
+        whi = -1e30;
+        for (int i = 0; i < 4; ++i) {
+            vec2 q = vec2(pix) + vec2(float(i & 1), float(i >> 1));
+            float w = aw - dot(nuv, q - auv) / nw;
+            wlo = min(wlo, w);
+            whi = max(whi, w);
+        }
+    }
+    wlo = max(wlo, min(depthOf(a, axis), min(depthOf(b, axis), depthOf(c, axis))));
+    whi = min(whi, max(depthOf(a, axis), max(depthOf(b, axis), depthOf(c, axis))));
+    int k0 = max(int(ceil(wlo)) - 2, 0);
+    int k1 = min(int(floor(whi)) + 1, depthRes - 1);
+    int nCells = u_res.x * u_res.y * u_res.z;
+    for (int k = k0; k <= k1; ++k) {
+        ivec3 cell = cellFromPlane(pix, k, axis);
+        if (!triangleTouchesBox(vec3(cell) + 0.5, 0.5, a, b, c))
+            continue;
+        int idx = (cell.z * u_res.y + cell.y) * u_res.x + cell.x;
+        covered[idx] = 1u;
+        for (int o = 0; o < 8; ++o) {
+            if (faceSeeds[o] > 0.0)
+                atomicMax(seeds[o * nCells + idx], floatBitsToUint(faceSeeds[o]));
+        }
+    }
+}
+#endif

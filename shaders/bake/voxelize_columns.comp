@@ -1,0 +1,46 @@
+#version 430
+// Conservative voxelisation without the rasteriser: one invocation per (triangle, grid
+// column) pair, where the columns are those the triangle's closed box covers in its
+// projection plane. Each invocation runs the same column walk and exact closed test as
+// voxelize.frag. Pairs are laid out by an exclusive prefix sum over triangles (computed on
+// the CPU with the candidate counts), found again here by binary search. Faster than the
+// geometry-shader path on CPU devices, where per-primitive overhead dominates.
+#define AO_VOXELIZE_WRITES
+#include "bake/voxelize_common.glsl"
+
+layout(local_size_x = 64) in;
+
+struct Triangle {
+    vec4 a;      // xyz: corner in grid coordinates; w: projection axis (0, 1, 2)
+    vec4 b;      // xyz: corner; w: first column u
+    vec4 c;      // xyz: corner; w: first column v
+    vec4 n;      // xyz: unit normal in mesh space; w: number of columns along u
+};
+
+layout(std430, binding = 2) readonly buffer Triangles { Triangle tris[]; };
+layout(std430, binding = 3) readonly buffer PairStart { uint pairStart[]; };  // F + 1 entries
+
+uniform uint u_pairs;
+uniform int u_triangles;
+
+void main()
+{
+    uint pair = gl_GlobalInvocationID.x + gl_GlobalInvocationID.y * gl_NumWorkGroups.x * gl_WorkGroupSize.x;
+    if (pair >= u_pairs)
+        return;
+    // Largest t with pairStart[t] <= pair.
+    int lo = 0, hi = u_triangles - 1;
+    while (lo < hi) {
+        int mid = (lo + hi + 1) >> 1;
+        if (pairStart[mid] <= pair) lo = mid; else hi = mid - 1;
+    }
+    Triangle t = tris[lo];
+    int axis = int(t.a.w);
+    int local = int(pair - pairStart[lo]);
+    int cols = int(t.n.w);
+    ivec2 pix = ivec2(int(t.b.w) + local % cols, int(t.c.w) + local / cols);
+
+    float faceSeeds[8];
+    octantSeeds(t.n.xyz, faceSeeds);
+    voxelizeColumn(pix, axis, t.a.xyz, t.b.xyz, t.c.xyz, faceSeeds);
+}
