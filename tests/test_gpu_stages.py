@@ -22,15 +22,16 @@ from aogpu.encode import encode, read_volume
 from aogpu.grid import COMBINE_MODES, DIRECTION_EPSILON, OCTANT_SIGNS, Grid
 from aogpu.mesh import load_mesh
 from aogpu.sweep import read_swept, sweep
-from aogpu.voxelize import face_normals, grid_vertices, read_covered, read_seeds, upload, voxelize
+from aogpu.voxelize import (VOXELIZE_METHODS, choose_method, face_normals, grid_vertices, read_covered,
+                            read_seeds, upload, voxelize)
 from conftest import MESH_NAMES, mesh_path
 
 TOUCH_MARGIN = 1e-4
 VALUE_TOL = 1e-5
 
 
-def gpu_coverage(ctx, grid, mesh, two_sided=False):
-    up = upload(ctx, grid, mesh)
+def gpu_coverage(ctx, grid, mesh, two_sided=False, method="raster"):
+    up = upload(ctx, grid, mesh, method)
     cov = voxelize(ctx, grid, up, two_sided)
     try:
         return read_seeds(grid, cov), read_covered(grid, cov)
@@ -63,12 +64,13 @@ def test_glsl_conventions_match_python(ctx):
     np.testing.assert_allclose(got[:, 3], DIRECTION_EPSILON, rtol=1e-6)
 
 
+@pytest.mark.parametrize("method", VOXELIZE_METHODS)
 @pytest.mark.parametrize("res", [32, 64])
 @pytest.mark.parametrize("name", MESH_NAMES)
-def test_voxelize_shared_meshes(ctx, name, res):
+def test_voxelize_shared_meshes(ctx, name, res, method):
     mesh = load_mesh(mesh_path(name))
     grid = make_grid(mesh, res)
-    seeds, covered = gpu_coverage(ctx, grid, mesh)
+    seeds, covered = gpu_coverage(ctx, grid, mesh, method=method)
     covered_ref, ambiguous = assert_coverage_matches_reference(grid, mesh, seeds, covered)
     assert covered.sum() > 0.5 * res * res  # a surface, not a speck
     # Every triangle lands somewhere: each triangle's centroid cell is covered.
@@ -77,7 +79,8 @@ def test_voxelize_shared_meshes(ctx, name, res):
     assert covered[idx[:, 2], idx[:, 1], idx[:, 0]].all()
 
 
-def test_voxelize_fandisk_faces_on_cell_planes(ctx):
+@pytest.mark.parametrize("method", VOXELIZE_METHODS)
+def test_voxelize_fandisk_faces_on_cell_planes(ctx, method):
     # Bounds chosen so x = 0 and z = 0, where fandisk has large flat faces, fall exactly on
     # cell boundaries (cells of 0.125, exactly representable).
     mesh = load_mesh(mesh_path("fandisk"))
@@ -87,7 +90,7 @@ def test_voxelize_fandisk_faces_on_cell_planes(ctx):
     on_x = np.all(gv[mesh.faces][:, :, 0] == 8.0, axis=1)
     on_z = np.all(gv[mesh.faces][:, :, 2] == 32.0, axis=1)
     assert on_x.sum() > 10 and on_z.sum() > 10, "expected fandisk faces on the planes x=0, z=0"
-    seeds, covered = gpu_coverage(ctx, grid, mesh)
+    seeds, covered = gpu_coverage(ctx, grid, mesh, method=method)
     assert_coverage_matches_reference(grid, mesh, seeds, covered)
     # Both sides of each plane are covered where its faces lie.
     for faces, axis, plane in ((on_x, 0, 8), (on_z, 2, 32)):
@@ -98,25 +101,48 @@ def test_voxelize_fandisk_faces_on_cell_planes(ctx):
             assert covered[cells[:, 2], cells[:, 1], cells[:, 0]].all()
 
 
-def test_voxelize_single_triangle_on_a_plane_and_subcell_triangles(ctx):
+@pytest.mark.parametrize("method", VOXELIZE_METHODS)
+def test_voxelize_single_triangle_on_a_plane_and_subcell_triangles(ctx, method):
     grid = Grid.make([[0, 0, 0], [8, 8, 8]], 8)
     # Exactly representable corners: the hypotenuse x + y = 8 touches five cell corners, and
     # a closed test counts those cells too (26 cells per layer, both layers of the plane).
     verts = np.array([[1.25, 1.25, 4.0], [6.75, 1.25, 4.0], [1.25, 6.75, 4.0],
                       [2.41, 5.42, 6.43], [2.42, 5.43, 6.43], [2.41, 5.43, 6.44]])
     mesh = load_mesh((verts, [[0, 1, 2], [3, 4, 5]]))
-    seeds, covered = gpu_coverage(ctx, grid, mesh)
+    seeds, covered = gpu_coverage(ctx, grid, mesh, method=method)
     assert_coverage_matches_reference(grid, mesh, seeds, covered)
     assert covered[3].sum() == covered[4].sum() == 26
     assert covered[3, 6, 2] and not covered[3, 6, 3]  # corner (2, 6) touches; (3, 6) is beyond
     assert covered[6, 5, 2] and covered.sum() == 53  # the sub-cell triangle fills one cell
 
 
-def test_voxelize_two_sided(ctx):
+@pytest.mark.parametrize("method", VOXELIZE_METHODS)
+def test_voxelize_two_sided(ctx, method):
     mesh = load_mesh(mesh_path("plant2"))
     grid = make_grid(mesh, 32)
-    seeds, covered = gpu_coverage(ctx, grid, mesh, two_sided=True)
+    seeds, covered = gpu_coverage(ctx, grid, mesh, two_sided=True, method=method)
     assert_coverage_matches_reference(grid, mesh, seeds, covered, two_sided=True)
+
+
+def test_voxelize_methods_agree_bit_for_bit_and_triangles_outside_are_skipped(ctx):
+    # Explicit bounds that cut the teapot: triangles outside the grid must simply not land.
+    mesh = load_mesh(mesh_path("teapot"))
+    grid = Grid.make([[-1.0, 0.5, -1.0], [2.0, 2.5, 1.5]], (20, 13, 17))
+    raster = gpu_coverage(ctx, grid, mesh, method="raster")
+    columns = gpu_coverage(ctx, grid, mesh, method="columns")
+    np.testing.assert_array_equal(raster[0], columns[0])
+    np.testing.assert_array_equal(raster[1], columns[1])
+    assert_coverage_matches_reference(grid, mesh, *columns)
+
+
+def test_voxelize_method_choice(ctx, monkeypatch):
+    monkeypatch.delenv("AOGPU_VOXELIZE", raising=False)
+    assert choose_method(ctx) == ("columns" if ctx.is_software else "raster")
+    assert choose_method(ctx, "raster") == "raster"
+    monkeypatch.setenv("AOGPU_VOXELIZE", "raster")
+    assert choose_method(ctx) == "raster"
+    with pytest.raises(aogpu.GridError, match="unknown voxelisation method 'splat'"):
+        choose_method(ctx, "splat")
 
 
 def run_sweep(ctx, seeds: np.ndarray, combine: str) -> np.ndarray:
