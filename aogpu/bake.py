@@ -14,8 +14,10 @@ from .gl.context import Context, default_context
 from .grid import COMBINE_MODES, DEFAULT_EPS, Grid, Resolution, grown_bounds, parse_resolution
 from .errors import GridError
 from .mesh import Mesh, MeshSource, load_mesh
+from . import sweep as sweep_stage
+from . import voxelize as voxelize_stage
 from .sweep import combine_define, read_swept, sweep
-from .voxelize import choose_method, upload, voxelize
+from .voxelize import occupied_box, upload, voxelize
 from .volume import AOVolume
 
 STAGES = ("upload", "voxelize", "sweep", "encode", "readback")
@@ -71,45 +73,49 @@ def _stage(ctx: Context, timings: dict, name: str) -> Iterator[None]:
 def bake(mesh: MeshSource, resolution: Resolution = 32, *, eps: float = DEFAULT_EPS,
          bounds: Optional[Sequence[Sequence[float]]] = None, two_sided: bool = False,
          combine: str = "willmott", keep_octants: bool = False,
-         voxelize_method: Optional[str] = None, context: Optional[Context] = None) -> AOVolume:
+         voxelize_method: Optional[str] = None, sweep_method: Optional[str] = None,
+         skip_empty: bool = True, context: Optional[Context] = None) -> AOVolume:
     """Bake a directional-occlusion volume on the GPU.
 
     ``mesh``: a path, ``trimesh.Trimesh`` or ``(vertices, faces)``. ``resolution``: int or
     ``(nx, ny, nz)``. ``eps`` grows the mesh box (ignored with explicit ``bounds``, (2, 3)
     mesh units). ``two_sided`` seeds back faces too. ``combine`` names the sweep's combine
     function (see ``aogpu.grid.COMBINE_MODES``). ``voxelize_method`` is ``"raster"`` or
-    ``"columns"`` (default: per device, see :func:`aogpu.voxelize.choose_method`). Returns an :class:`AOVolume` whose
+    ``"columns"`` and ``sweep_method`` ``"rows"`` or ``"planes"`` (defaults: per device, see
+    ``choose_method`` in :mod:`aogpu.voxelize` and :mod:`aogpu.sweep`). ``skip_empty`` lets
+    the sweep skip cells upstream of the mesh's box (identical results). Returns an :class:`AOVolume` whose
     ``timings`` hold seconds per stage.
     """
     m = load_mesh(mesh)
     grid = make_grid(m, resolution, eps, bounds)
     ctx = context or default_context()
     check_settings(combine, grid, ctx)
-    method = choose_method(ctx, voxelize_method)
+    methods = (voxelize_stage.choose_method(ctx, voxelize_method), sweep_stage.choose_method(ctx, sweep_method))
     timings: dict[str, float] = {}
     ctx.make_current()
-    data, octants = _run_stages(ctx, grid, m, method, two_sided, combine, keep_octants, timings)
+    data, octants = _run_stages(ctx, grid, m, methods, two_sided, combine, keep_octants, skip_empty, timings)
     timings["total"] = sum(timings[s] for s in STAGES)
     settings = bake_settings(m, grid, eps=eps, explicit_bounds=bounds is not None, two_sided=two_sided,
                              combine=combine, method="gpu-sweep")
     settings["gl_renderer"] = ctx.renderer
-    settings["voxelize_method"] = method
+    settings["voxelize_method"], settings["sweep_method"] = methods
     return AOVolume(data=data, bounds=grid.bounds.copy(), settings=settings, octants=octants,
                     timings=timings)
 
 
-def _run_stages(ctx: Context, grid: Grid, m: Mesh, method: str, two_sided: bool, combine: str,
-                keep_octants: bool, timings: dict) -> tuple[np.ndarray, Optional[np.ndarray]]:
+def _run_stages(ctx: Context, grid: Grid, m: Mesh, methods: tuple[str, str], two_sided: bool, combine: str,
+                keep_octants: bool, skip_empty: bool, timings: dict) -> tuple[np.ndarray, Optional[np.ndarray]]:
     resources = []
     try:
         with _stage(ctx, timings, "upload"):
-            mesh_gpu = upload(ctx, grid, m, method)
+            mesh_gpu = upload(ctx, grid, m, methods[0])
+            box = occupied_box(grid, m) if skip_empty else None
             resources.append(mesh_gpu)
         with _stage(ctx, timings, "voxelize"):
             coverage = voxelize(ctx, grid, mesh_gpu, two_sided)
             resources.append(coverage)
         with _stage(ctx, timings, "sweep"):
-            swept = sweep(ctx, grid, coverage.seeds, combine)
+            swept = sweep(ctx, grid, coverage.seeds, combine, occupied=box, method=methods[1])
             resources.append(swept)
         with _stage(ctx, timings, "encode"):
             texture = encode(ctx, grid, swept)

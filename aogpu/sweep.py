@@ -4,9 +4,21 @@ For each octant ``o`` a cell takes the swept values ``a, b, c`` of its three ups
 neighbours (one step against ``s_o`` on each axis; 0 outside the grid) and becomes
 ``v = w + (1 - w) * C(a, b, c)``. ``C`` is chosen by name from ``COMBINE_MODES``.
 ``aogpu.reference.sweep`` is the numpy mirror.
+
+Two layouts, with identical results (see ``shaders/bake/sweep_*.comp``):
+
+* ``"rows"``: one work group per octant, each invocation walks rows along x, a barrier per
+  anti-diagonal of (y, z). Few barriers and long sequential runs: what CPU devices want.
+* ``"planes"``: one dispatch per anti-diagonal plane x + y + z = k for all octants at once.
+  Many invocations: what GPUs want.
+
+Both skip the cells upstream of the occupied box (they stay 0), given ``occupied``.
 """
 
 from __future__ import annotations
+
+import os
+from typing import Optional
 
 import moderngl
 import numpy as np
@@ -14,6 +26,8 @@ import numpy as np
 from .errors import GridError
 from .gl.context import Context
 from .grid import COMBINE_MODES, Grid, N_OCTANTS
+
+SWEEP_METHODS = ("rows", "planes")
 
 
 def combine_define(combine: str) -> int:
@@ -34,15 +48,50 @@ def _local_size(grid: Grid) -> int:
     return size
 
 
-def sweep(ctx: Context, grid: Grid, seeds: moderngl.Buffer, combine: str = "willmott") -> moderngl.Buffer:
-    """Run all 8 sweeps over ``seeds``; returns a new buffer of (8, nz, ny, nx) float32."""
-    shader = ctx.compute("bake/sweep_rows.comp",
-                         {"AO_COMBINE": combine_define(combine), "SWEEP_LOCAL_SIZE": _local_size(grid)})
+def choose_method(ctx: Context, method: Optional[str] = None) -> str:
+    """``method``, else ``$AOGPU_SWEEP``, else ``"rows"`` on CPU devices, ``"planes"`` on GPUs."""
+    chosen = method or os.environ.get("AOGPU_SWEEP") or ("rows" if ctx.is_software else "planes")
+    if chosen not in SWEEP_METHODS:
+        raise GridError(f"unknown sweep method {chosen!r}; choose one of {', '.join(SWEEP_METHODS)}")
+    return chosen
+
+
+def full_box(grid: Grid) -> np.ndarray:
+    """The occupied box that skips nothing: (2, 3) int ``[lo, hi]`` inclusive, (x, y, z)."""
+    return np.array([[0, 0, 0], np.array(grid.resolution) - 1])
+
+
+def sweep(ctx: Context, grid: Grid, seeds: moderngl.Buffer, combine: str = "willmott",
+          occupied: Optional[np.ndarray] = None, method: Optional[str] = None) -> moderngl.Buffer:
+    """Run all 8 sweeps over ``seeds``; returns a new buffer of (8, nz, ny, nx) float32.
+
+    ``occupied`` is the inclusive (2, 3) cell box that holds every non-zero seed (x, y, z
+    order; ``lo > hi`` for none); cells upstream of it are not computed.
+    """
+    method = choose_method(ctx, method)
+    box = full_box(grid) if occupied is None else np.asarray(occupied, dtype=np.int64)
     swept = ctx.gl.buffer(reserve=4 * N_OCTANTS * grid.n_cells)
+    if not np.array_equal(box, full_box(grid)):
+        swept.clear()  # skipped cells must read as 0
     seeds.bind_to_storage_buffer(0)
     swept.bind_to_storage_buffer(1)
+    defines = {"AO_COMBINE": combine_define(combine)}
+    if method == "rows":
+        defines["SWEEP_LOCAL_SIZE"] = _local_size(grid)
+        shader = ctx.compute("bake/sweep_rows.comp", defines)
+    else:
+        shader = ctx.compute("bake/sweep_planes.comp", defines)
     shader["u_res"].value = grid.resolution
-    shader.run(N_OCTANTS, 1, 1)
+    shader["u_occupied_lo"].value = tuple(int(v) for v in box[0])
+    shader["u_occupied_hi"].value = tuple(int(v) for v in box[1])
+    if method == "rows":
+        shader.run(N_OCTANTS, 1, 1)
+    else:
+        nx, ny, nz = grid.resolution
+        for k in range(nx + ny + nz - 2):
+            shader["u_plane"].value = k
+            shader.run((nx + 7) // 8, (ny + 7) // 8, N_OCTANTS)
+            ctx.gl.memory_barrier(ctx.gl.SHADER_STORAGE_BARRIER_BIT)
     ctx.gl.memory_barrier()
     return swept
 

@@ -106,6 +106,20 @@ def column_pairs(grid: Grid, tri: np.ndarray, normals: np.ndarray) -> tuple[np.n
     return axis, lo, np.maximum(hi - lo, 0)
 
 
+def occupied_box(grid: Grid, mesh: Mesh) -> np.ndarray:
+    """Inclusive cell box (2, 3) int64, (x, y, z), that every cell a triangle can touch lies in.
+
+    Uses the closed-touch rule of the voxeliser on the same float32 grid coordinates, so it
+    is a superset of the covered cells. ``lo > hi`` on some axis when the mesh misses the grid.
+    """
+    used = grid_vertices(grid, mesh)[np.unique(mesh.faces)]
+    lo = np.maximum(np.ceil(used.min(axis=0)) - 1, 0).astype(np.int64)
+    hi = np.minimum(np.floor(used.max(axis=0)), np.array(grid.resolution) - 1).astype(np.int64)
+    if np.any(lo > hi):
+        return np.array([[0, 0, 0], [-1, -1, -1]])
+    return np.stack([lo, hi])
+
+
 def upload(ctx: Context, grid: Grid, mesh: Mesh, method: str = "raster") -> MeshUpload:
     """Put the mesh on the GPU for ``method``; the CPU work here is O(faces) numpy."""
     gl = ctx.gl

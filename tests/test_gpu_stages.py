@@ -21,9 +21,10 @@ from aogpu.bake import make_grid
 from aogpu.encode import encode, read_volume
 from aogpu.grid import COMBINE_MODES, DIRECTION_EPSILON, OCTANT_SIGNS, Grid
 from aogpu.mesh import load_mesh
-from aogpu.sweep import read_swept, sweep
-from aogpu.voxelize import (VOXELIZE_METHODS, choose_method, face_normals, grid_vertices, read_covered,
-                            read_seeds, upload, voxelize)
+from aogpu.sweep import SWEEP_METHODS, read_swept, sweep
+from aogpu.sweep import choose_method as choose_sweep
+from aogpu.voxelize import (VOXELIZE_METHODS, choose_method, face_normals, grid_vertices, occupied_box,
+                            read_covered, read_seeds, upload, voxelize)
 from conftest import MESH_NAMES, mesh_path
 
 TOUCH_MARGIN = 1e-4
@@ -77,6 +78,11 @@ def test_voxelize_shared_meshes(ctx, name, res, method):
     cent = grid_vertices(grid, mesh)[mesh.faces].astype(np.float64).mean(axis=1)
     idx = np.clip(np.floor(cent).astype(int), 0, np.array(grid.resolution) - 1)
     assert covered[idx[:, 2], idx[:, 1], idx[:, 0]].all()
+    # The sweep's skip box holds every covered cell.
+    box = occupied_box(grid, mesh)
+    zz, yy, xx = np.nonzero(covered)
+    cells = np.stack([xx, yy, zz], axis=1)
+    assert np.all(cells >= box[0]) and np.all(cells <= box[1])
 
 
 @pytest.mark.parametrize("method", VOXELIZE_METHODS)
@@ -145,11 +151,11 @@ def test_voxelize_method_choice(ctx, monkeypatch):
         choose_method(ctx, "splat")
 
 
-def run_sweep(ctx, seeds: np.ndarray, combine: str) -> np.ndarray:
+def run_sweep(ctx, seeds: np.ndarray, combine: str, method: str = "rows", occupied=None) -> np.ndarray:
     _, nz, ny, nx = seeds.shape
     grid = Grid.make([[0, 0, 0], [nx, ny, nz]], (nx, ny, nz))
     buf = ctx.gl.buffer(np.ascontiguousarray(seeds, dtype=np.float32).tobytes())
-    out = sweep(ctx, grid, buf, combine)
+    out = sweep(ctx, grid, buf, combine, occupied=occupied, method=method)
     try:
         return read_swept(grid, out)
     finally:
@@ -157,11 +163,50 @@ def run_sweep(ctx, seeds: np.ndarray, combine: str) -> np.ndarray:
         out.release()
 
 
+@pytest.mark.parametrize("method", SWEEP_METHODS)
 @pytest.mark.parametrize("combine", COMBINE_MODES)
 @pytest.mark.parametrize("shape", [(9, 33, 17), (1, 1, 1), (5, 1, 12), (16, 16, 16)])
-def test_sweep_synthetic_grids(ctx, rng, combine, shape):
+def test_sweep_synthetic_grids(ctx, rng, combine, shape, method):
     seeds = (rng.uniform(0, 1, (8,) + shape) * (rng.uniform(0, 1, (8,) + shape) < 0.2)).astype(np.float32)
-    np.testing.assert_allclose(run_sweep(ctx, seeds, combine), ref.sweep(seeds, combine), rtol=0, atol=VALUE_TOL)
+    np.testing.assert_allclose(run_sweep(ctx, seeds, combine, method), ref.sweep(seeds, combine),
+                               rtol=0, atol=VALUE_TOL)
+
+
+@pytest.mark.parametrize("method", SWEEP_METHODS)
+def test_sweep_skipping_upstream_of_the_occupied_box_changes_nothing(ctx, rng, method):
+    shape = (11, 14, 13)
+    seeds = np.zeros((8,) + shape, np.float32)
+    box = np.array([[3, 5, 2], [9, 10, 6]])  # (x, y, z) inclusive
+    sub = (slice(None), slice(box[0, 2], box[1, 2] + 1), slice(box[0, 1], box[1, 1] + 1),
+           slice(box[0, 0], box[1, 0] + 1))
+    seeds[sub] = rng.uniform(0, 1, seeds[sub].shape) * (rng.uniform(0, 1, seeds[sub].shape) < 0.3)
+    skipped = run_sweep(ctx, seeds, "willmott", method, occupied=box)
+    np.testing.assert_array_equal(skipped, run_sweep(ctx, seeds, "willmott", method))
+    np.testing.assert_allclose(skipped, ref.sweep(seeds), rtol=0, atol=VALUE_TOL)
+    empty = np.array([[0, 0, 0], [-1, -1, -1]])
+    np.testing.assert_array_equal(run_sweep(ctx, np.zeros_like(seeds), "willmott", method, empty), 0.0)
+
+
+def test_sweep_method_choice(ctx, monkeypatch):
+    monkeypatch.delenv("AOGPU_SWEEP", raising=False)
+    assert choose_sweep(ctx) == ("rows" if ctx.is_software else "planes")
+    monkeypatch.setenv("AOGPU_SWEEP", "planes")
+    assert choose_sweep(ctx) == "planes"
+    with pytest.raises(aogpu.GridError, match="unknown sweep method"):
+        choose_sweep(ctx, "diagonal")
+
+
+def test_bake_layouts_and_skips_agree_bit_for_bit(ctx):
+    path = mesh_path("plant2")
+    base = aogpu.bake(path, 24, voxelize_method="raster", sweep_method="rows", skip_empty=False,
+                      keep_octants=True, context=ctx)
+    for vm in VOXELIZE_METHODS:
+        for sm in SWEEP_METHODS:
+            for skip in (False, True):
+                v = aogpu.bake(path, 24, voxelize_method=vm, sweep_method=sm, skip_empty=skip,
+                               keep_octants=True, context=ctx)
+                np.testing.assert_array_equal(v.octants, base.octants, err_msg=f"{vm} {sm} {skip}")
+                np.testing.assert_array_equal(v.data, base.data)
 
 
 def test_sweep_solid_and_empty(ctx):

@@ -1,48 +1,38 @@
 #version 430
-// The 8 diagonal sweeps, one work group per octant. In the octant's flipped frame every
-// cell depends on its neighbours at x-1, y-1 and z-1. Each invocation walks whole rows
-// along x; rows on one anti-diagonal y + z = d are independent, so the group advances
-// d by d with a barrier between. This suits CPU-like devices (few barriers, long
-// sequential runs); see NOTES.md for measured layouts.
-#include "lib/conventions.glsl"
-#include "bake/combine.glsl"
+// The 8 diagonal sweeps, one work group per octant. Each invocation walks whole rows along
+// x'; rows on one anti-diagonal y' + z' = d are independent, so the group advances d by d
+// with a barrier between. Suits CPU-like devices (few barriers, long sequential runs).
+#include "bake/sweep_common.glsl"
 
 #ifndef SWEEP_LOCAL_SIZE
 #define SWEEP_LOCAL_SIZE 64
 #endif
 layout(local_size_x = SWEEP_LOCAL_SIZE) in;
 
-layout(std430, binding = 0) readonly buffer Seeds { uint seeds[]; };  // [o][z][y][x], float bits
-layout(std430, binding = 1) coherent buffer Swept { float swept[]; }; // [o][z][y][x]
-
-uniform ivec3 u_res;  // (nx, ny, nz)
-
-int cellIndex(int o, int x, int y, int z)
-{
-    return ((o * u_res.z + z) * u_res.y + y) * u_res.x + x;
-}
-
 void main()
 {
     int o = int(gl_WorkGroupID.x);
     ivec3 s = ivec3(aoOctantSign(o));
     int nx = u_res.x, ny = u_res.y, nz = u_res.z;
-    for (int d = 0; d <= ny + nz - 2; ++d) {
-        int zFirst = max(0, d - (ny - 1));
-        int zLast = min(d, nz - 1);
+    ivec3 first = firstCell(s);
+    if (u_occupied_hi.x < u_occupied_lo.x)
+        return;  // empty grid: everything stays 0
+    for (int d = first.y + first.z; d <= ny + nz - 2; ++d) {
+        int zFirst = max(first.z, d - (ny - 1));
+        int zLast = min(d - first.y, nz - 1);
         for (int zf = zFirst + int(gl_LocalInvocationID.x); zf <= zLast; zf += SWEEP_LOCAL_SIZE) {
             int yf = d - zf;
-            int y = s.y > 0 ? yf : ny - 1 - yf;
-            int z = s.z > 0 ? zf : nz - 1 - zf;
-            float prev = 0.0;  // neighbours outside the grid count as 0
-            for (int xf = 0; xf < nx; ++xf) {
-                int x = s.x > 0 ? xf : nx - 1 - xf;
+            int y = unflip(yf, s.y, ny);
+            int z = unflip(zf, s.z, nz);
+            bool hasY = yf > first.y, hasZ = zf > first.z;  // else the neighbour is a 0 cell
+            float prev = 0.0;
+            for (int xf = first.x; xf < nx; ++xf) {
+                int x = unflip(xf, s.x, nx);
                 float w = uintBitsToFloat(seeds[cellIndex(o, x, y, z)]);
-                float b = yf > 0 ? swept[cellIndex(o, x, y - s.y, z)] : 0.0;
-                float c = zf > 0 ? swept[cellIndex(o, x, y, z - s.z)] : 0.0;
-                float v = w + (1.0 - w) * aoCombine(prev, b, c);
-                swept[cellIndex(o, x, y, z)] = v;
-                prev = v;
+                float b = hasY ? swept[cellIndex(o, x, y - s.y, z)] : 0.0;
+                float c = hasZ ? swept[cellIndex(o, x, y, z - s.z)] : 0.0;
+                prev = sweepUpdate(w, prev, b, c);
+                swept[cellIndex(o, x, y, z)] = prev;
             }
         }
         memoryBarrierBuffer();

@@ -1,0 +1,35 @@
+// Shared by the sweep layouts (sweep_rows.comp, sweep_planes.comp): buffers, indexing and
+// the occupied-box skip. In octant o's flipped frame (x' = x when s_o.x > 0, else nx-1-x,
+// likewise y and z) every cell depends on its neighbours at x'-1, y'-1 and z'-1, and a
+// cell whose upstream cone holds no seed stays 0. So cells with x' < first.x (or y', z')
+// are never computed: the swept buffer is cleared to 0 beforehand.
+#include "lib/conventions.glsl"
+#include "bake/combine.glsl"
+
+layout(std430, binding = 0) readonly buffer Seeds { uint seeds[]; };  // [o][z][y][x], float bits
+layout(std430, binding = 1) coherent buffer Swept { float swept[]; }; // [o][z][y][x]
+
+uniform ivec3 u_res;           // (nx, ny, nz)
+uniform ivec3 u_occupied_lo;   // inclusive box of cells any triangle can touch (grid frame)
+uniform ivec3 u_occupied_hi;
+
+int cellIndex(int o, int x, int y, int z)
+{
+    return ((o * u_res.z + z) * u_res.y + y) * u_res.x + x;
+}
+
+// First computed cell of octant o in its flipped frame.
+ivec3 firstCell(ivec3 s)
+{
+    return ivec3(s.x > 0 ? u_occupied_lo.x : u_res.x - 1 - u_occupied_hi.x,
+                 s.y > 0 ? u_occupied_lo.y : u_res.y - 1 - u_occupied_hi.y,
+                 s.z > 0 ? u_occupied_lo.z : u_res.z - 1 - u_occupied_hi.z);
+}
+
+// Flipped-frame coordinate back to the grid.
+int unflip(int f, int s, int n) { return s > 0 ? f : n - 1 - f; }
+
+float sweepUpdate(float w, float a, float b, float c)
+{
+    return w + (1.0 - w) * aoCombine(a, b, c);
+}
