@@ -9,12 +9,13 @@ from .errors import (AogpuError, ContextError, GridError, MeshError, OutputError
                      ShaderError, VolumeFileError)
 from .gl.context import Context  # noqa: E402
 from .mesh import Mesh, load_mesh  # noqa: E402
-from .grid import Grid, OCTANT_SIGNS  # noqa: E402
+from .grid import CellSize, Grid, Longest, OCTANT_SIGNS  # noqa: E402
 from .volume import AOVolume, load  # noqa: E402
+from .cache import BakeCache  # noqa: E402
 from .bake import bake  # noqa: E402
 
 __all__ = [
-    "AOVolume", "AogpuError", "Context", "ContextError", "Grid", "GridError", "Mesh", "MeshError",
+    "AOVolume", "AogpuError", "BakeCache", "CellSize", "Context", "Longest", "ContextError", "Grid", "GridError", "Mesh", "MeshError",
     "OCTANT_SIGNS", "OutputError", "ShaderError", "VolumeFileError", "bake", "load", "load_mesh",
     "__version__",
 ]

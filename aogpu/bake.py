@@ -11,7 +11,9 @@ import numpy as np
 from . import __version__
 from .encode import encode, read_volume
 from .gl.context import Context, default_context
-from .grid import COMBINE_MODES, DEFAULT_EPS, Grid, Resolution, grown_bounds, parse_resolution
+from .grid import (DEFAULT_EPS, CellSize, Grid, Longest, Resolution, fitted_grid, grown_bounds,
+                   parse_resolution)
+from .cache import BakeCache, bake_key
 from .errors import GridError
 from .mesh import Mesh, MeshSource, load_mesh
 from . import sweep as sweep_stage
@@ -25,14 +27,19 @@ STAGES = ("upload", "voxelize", "sweep", "encode", "readback")
 
 def make_grid(mesh: Mesh, resolution: Resolution = 32, eps: float = DEFAULT_EPS,
               bounds: Optional[Sequence[Sequence[float]]] = None) -> Grid:
-    """The grid a bake uses: explicit ``bounds`` if given, else the mesh box grown by ``eps``."""
-    res = parse_resolution(resolution)
+    """The grid a bake uses: explicit ``bounds`` if given, else the mesh box grown by ``eps``.
+
+    ``resolution`` is an int (a cube), ``(nx, ny, nz)``, or :class:`~aogpu.grid.Longest` /
+    :class:`~aogpu.grid.CellSize` for cubic cells in a grid shaped like the box.
+    """
     if bounds is None:
         mesh_box = mesh.bounds
         box = grown_bounds(mesh_box[0], mesh_box[1], eps)
     else:
         box = bounds
-    return Grid.make(box, res)
+    if isinstance(resolution, (Longest, CellSize)):
+        return fitted_grid(np.asarray(box, dtype=np.float64), resolution)
+    return Grid.make(box, parse_resolution(resolution))
 
 
 def bake_settings(mesh: Mesh, grid: Grid, *, eps: float, explicit_bounds: bool, two_sided: bool,
@@ -74,7 +81,8 @@ def bake(mesh: MeshSource, resolution: Resolution = 32, *, eps: float = DEFAULT_
          bounds: Optional[Sequence[Sequence[float]]] = None, two_sided: bool = False,
          combine: str = "willmott", keep_octants: bool = False,
          voxelize_method: Optional[str] = None, sweep_method: Optional[str] = None,
-         skip_empty: bool = True, context: Optional[Context] = None) -> AOVolume:
+         skip_empty: bool = True, cache: Optional["BakeCache"] = None,
+         context: Optional[Context] = None) -> AOVolume:
     """Bake a directional-occlusion volume on the GPU.
 
     ``mesh``: a path, ``trimesh.Trimesh`` or ``(vertices, faces)``. ``resolution``: int or
@@ -83,13 +91,22 @@ def bake(mesh: MeshSource, resolution: Resolution = 32, *, eps: float = DEFAULT_
     function (see ``aogpu.grid.COMBINE_MODES``). ``voxelize_method`` is ``"raster"`` or
     ``"columns"`` and ``sweep_method`` ``"rows"`` or ``"planes"`` (defaults: per device, see
     ``choose_method`` in :mod:`aogpu.voxelize` and :mod:`aogpu.sweep`). ``skip_empty`` lets
-    the sweep skip cells upstream of the mesh's box (identical results). Returns an :class:`AOVolume` whose
+    the sweep skip cells upstream of the mesh's box (identical results). With a
+    :class:`~aogpu.cache.BakeCache`, an unchanged mesh and settings return the stored volume
+    (its ``timings`` then hold ``cache_hit``). Returns an :class:`AOVolume` whose
     ``timings`` hold seconds per stage.
     """
     m = load_mesh(mesh)
     grid = make_grid(m, resolution, eps, bounds)
     ctx = context or default_context()
     check_settings(combine, grid, ctx)
+    key = bake_key(m, grid, two_sided, combine, keep_octants) if cache is not None else None
+    if cache is not None:
+        start = time.perf_counter()
+        hit = cache.get(key)
+        if hit is not None:
+            hit.timings = {"cache_hit": time.perf_counter() - start}
+            return hit
     methods = (voxelize_stage.choose_method(ctx, voxelize_method), sweep_stage.choose_method(ctx, sweep_method))
     timings: dict[str, float] = {}
     ctx.make_current()
@@ -99,8 +116,11 @@ def bake(mesh: MeshSource, resolution: Resolution = 32, *, eps: float = DEFAULT_
                              combine=combine, method="gpu-sweep")
     settings["gl_renderer"] = ctx.renderer
     settings["voxelize_method"], settings["sweep_method"] = methods
-    return AOVolume(data=data, bounds=grid.bounds.copy(), settings=settings, octants=octants,
-                    timings=timings)
+    volume = AOVolume(data=data, bounds=grid.bounds.copy(), settings=settings, octants=octants,
+                      timings=timings)
+    if cache is not None:
+        cache.put(key, volume)
+    return volume
 
 
 def _run_stages(ctx: Context, grid: Grid, m: Mesh, methods: tuple[str, str], two_sided: bool, combine: str,

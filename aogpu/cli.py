@@ -20,16 +20,23 @@ class _OneLineParser(argparse.ArgumentParser):
 
 
 def _resolution(text: str):
-    parts = text.split(",")
+    from .grid import CellSize, Longest
+
+    kind, sep, value = text.partition(":")
     try:
-        values = [int(p) for p in parts]
+        if sep and kind == "longest":
+            return Longest(int(value))
+        if sep and kind == "cell":
+            return CellSize(float(value))
+        values = [int(p) for p in text.split(",")]
     except ValueError:
-        raise argparse.ArgumentTypeError(f"resolution must be N or NX,NY,NZ integers, got {text!r}") from None
+        values = []
     if len(values) == 1:
         return values[0]
     if len(values) == 3:
         return tuple(values)
-    raise argparse.ArgumentTypeError(f"resolution must be N or NX,NY,NZ, got {text!r}")
+    raise argparse.ArgumentTypeError(
+        f"resolution must be N, NX,NY,NZ, longest:N or cell:SIZE, got {text!r}")
 
 
 def _format_timings(timings: dict) -> str:
@@ -123,7 +130,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("bake", help="bake a mesh into a volume")
     p.add_argument("mesh", help="mesh file (OBJ, PLY, STL, OFF, GLB/glTF)")
-    p.add_argument("-r", "--resolution", type=_resolution, default=32, help="N or NX,NY,NZ (default 32)")
+    p.add_argument("-r", "--resolution", type=_resolution, default=32, help="N (cube), NX,NY,NZ, longest:N or cell:SIZE (cubic cells; default 32)")
     p.add_argument("--eps", type=float, default=0.5, help="bounds growth parameter (default 0.5)")
     p.add_argument("--two-sided", action="store_true", help="seed back faces too")
     p.add_argument("--combine", default="willmott", help="sweep combine function (willmott, average, max)")

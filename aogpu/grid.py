@@ -53,7 +53,21 @@ DEFAULT_EPS = 0.5
 #: at least 256; devices report more, and ``Context`` checks the real limit).
 MAX_RESOLUTION = 2048
 
-Resolution = Union[int, Sequence[int]]
+@dataclass(frozen=True)
+class Longest:
+    """Ask for a grid of cubic cells with ``cells`` along the box's longest axis."""
+
+    cells: int
+
+
+@dataclass(frozen=True)
+class CellSize:
+    """Ask for a grid of cubic cells of edge ``size`` (mesh units)."""
+
+    size: float
+
+
+Resolution = Union[int, Sequence[int], Longest, CellSize]
 
 
 def parse_resolution(resolution: Resolution) -> tuple[int, int, int]:
@@ -180,3 +194,23 @@ class Grid:
         z, y, x = np.meshgrid(np.arange(nz), np.arange(ny), np.arange(nx), indexing="ij")
         idx = np.stack([x, y, z], axis=-1).astype(np.float64)
         return self.lo + (idx + 0.5) * self.cell_size
+
+
+def fitted_grid(box: np.ndarray, spec: Union[Longest, CellSize]) -> "Grid":
+    """A grid of cubic cells shaped like ``box`` (2, 3): a flat or long object gets a flat or
+    long grid. The box grows symmetrically on each axis to a whole number of cells."""
+    box = check_bounds(box)
+    extent = box[1] - box[0]
+    if isinstance(spec, Longest):
+        longest = parse_resolution(spec.cells)[0]
+        size = float(extent.max()) / longest
+    else:
+        size = spec.size
+        if not isinstance(size, (int, float, np.floating, np.integer)) or not math.isfinite(size) or size <= 0:
+            raise GridError(f"cell size must be a finite number > 0, got {size!r}")
+        size = float(size)
+    counts = np.maximum(np.ceil(extent / size - 1e-9), 1).astype(np.int64)
+    res = parse_resolution(tuple(int(c) for c in counts))  # raises above MAX_RESOLUTION
+    center = (box[0] + box[1]) / 2
+    half = counts * size / 2
+    return Grid(np.stack([center - half, center + half]), res)
