@@ -29,3 +29,7 @@ class VolumeFileError(AogpuError):
 
 class OutputError(AogpuError):
     """An output file could not be written."""
+
+
+class SceneError(AogpuError):
+    """A render scene, camera or model transform is invalid."""

@@ -8,6 +8,13 @@ from __future__ import annotations
 
 import numpy as np
 
+#: The form factors ``AO_FORM_FACTOR`` selects in GLSL, by name; the index is the GLSL value
+#: (``AO_FORM_FACTOR_EXACT`` 0, ``AO_FORM_FACTOR_FAST`` 1).
+FORM_FACTORS = ("exact", "fast")
+
+#: Default ``AO_BORDER_FADE_TEXELS``: the term fades to 0 over this many texels at the faces.
+DEFAULT_BORDER_FADE_TEXELS = 2.0
+
 
 def small_cap_form_factor(cos_theta: np.ndarray, cos_alpha: np.ndarray) -> np.ndarray:
     """Horizon-clipped form factor of caps of half-angle alpha <= pi/2 (``cos_alpha >= 0``)."""
@@ -28,19 +35,50 @@ def small_cap_form_factor(cos_theta: np.ndarray, cos_alpha: np.ndarray) -> np.nd
     return np.where(above, cos_theta * sin2_alpha, np.where(below, 0.0, partial))
 
 
-def cap_form_factor(cos_theta: np.ndarray, cos_alpha: np.ndarray) -> np.ndarray:
-    """Horizon-clipped form factor of any cap; caps above a hemisphere use the complement."""
+def small_cap_form_factor_fast(cos_theta: np.ndarray, cos_alpha: np.ndarray) -> np.ndarray:
+    """``aoSmallCapFormFactorFast``: UE4's horizon wrap blended toward the chord in the band
+    ``|cos_theta| < sin_alpha``, exact outside it; within 0.0136 of :func:`small_cap_form_factor`."""
+    cos_theta = np.asarray(cos_theta, dtype=np.float64)
+    cos_alpha = np.asarray(cos_alpha, dtype=np.float64)
+    sin2_alpha = np.maximum(1.0 - cos_alpha * cos_alpha, 0.0)
+    sin_alpha = np.sqrt(sin2_alpha)
+    above = cos_theta >= sin_alpha
+    below = cos_theta <= -sin_alpha
+    u = 1.0 - cos_alpha
+    t = u * u * np.sqrt(np.maximum(u, 0.0))
+    h = cos_theta + sin_alpha
+    chord = 0.5 * h
+    with np.errstate(divide="ignore", invalid="ignore"):  # sin_alpha = 0 only where unused
+        wrap = h * h / (4.0 * sin_alpha)
+        partial = np.clip(sin2_alpha * (wrap * (1.0 - t) + chord * t), 0.0, 1.0)
+    return np.where(above, cos_theta * sin2_alpha, np.where(below, 0.0, partial))
+
+
+def _small_cap(form_factor: str):
+    if form_factor == "exact":
+        return small_cap_form_factor
+    if form_factor == "fast":
+        return small_cap_form_factor_fast
+    raise ValueError(f"form_factor must be one of {', '.join(FORM_FACTORS)}, not {form_factor!r}")
+
+
+def cap_form_factor(cos_theta: np.ndarray, cos_alpha: np.ndarray, form_factor: str = "exact") -> np.ndarray:
+    """Horizon-clipped form factor of any cap; caps above a hemisphere use the complement.
+
+    ``form_factor`` is ``"exact"`` or ``"fast"``, like GLSL's ``AO_FORM_FACTOR``.
+    """
+    small_cap = _small_cap(form_factor)
     cos_theta = np.asarray(cos_theta, dtype=np.float64)
     cos_alpha = np.asarray(cos_alpha, dtype=np.float64)
     small = cos_alpha >= 0.0
     return np.where(
         small,
-        small_cap_form_factor(cos_theta, np.where(small, cos_alpha, 0.0)),
-        1.0 - small_cap_form_factor(-cos_theta, np.where(small, 0.0, -cos_alpha)),
+        small_cap(cos_theta, np.where(small, cos_alpha, 0.0)),
+        1.0 - small_cap(-cos_theta, np.where(small, 0.0, -cos_alpha)),
     )
 
 
-def directed_occlusion(dsa: np.ndarray, normals: np.ndarray) -> np.ndarray:
+def directed_occlusion(dsa: np.ndarray, normals: np.ndarray, form_factor: str = "exact") -> np.ndarray:
     """Occlusion (N,) of directed solid angles ``dsa`` (N, 4) seen along ``normals`` (N, 3)."""
     dsa = np.asarray(dsa, dtype=np.float64)
     n = np.asarray(normals, dtype=np.float64)
@@ -52,7 +90,7 @@ def directed_occlusion(dsa: np.ndarray, normals: np.ndarray) -> np.ndarray:
         directionality = np.minimum(np.where(w > 0, length / w, 0.0), 1.0)
         cos_theta = np.clip(np.sum(dsa[..., :3] * n, axis=-1) / (length * nlen), -1.0, 1.0)
     cos_theta = np.where(degenerate, 0.0, cos_theta)
-    cap = cap_form_factor(cos_theta, 1.0 - 2.0 * w)
+    cap = cap_form_factor(cos_theta, 1.0 - 2.0 * w, form_factor)
     mixed = w + (cap - w) * directionality
     return np.where(w <= 0.0, 0.0, np.where(degenerate, w, mixed))
 
@@ -76,21 +114,81 @@ def sample_trilinear(data: np.ndarray, uvw: np.ndarray) -> np.ndarray:
     return out
 
 
+def border_fade(uvw: np.ndarray, size: np.ndarray,
+                width: float = DEFAULT_BORDER_FADE_TEXELS) -> np.ndarray:
+    """``aoBorderFade``: (N,) weights, 1 inside and smoothstep down to 0 at the faces over
+    ``width`` texels. ``uvw`` (N, 3) in [0, 1]; ``size`` (3,) the texture size (nx, ny, nz)."""
+    uvw = np.asarray(uvw, dtype=np.float64).reshape(-1, 3)
+    if width <= 0.0:
+        return np.ones(len(uvw))
+    d = np.minimum(uvw, 1.0 - uvw) * np.asarray(size, dtype=np.float64)
+    t = np.clip(d.min(axis=1) / width, 0.0, 1.0)
+    return t * t * (3.0 - 2.0 * t)
+
+
+def volume_occlusion_local(data: np.ndarray, uvw: np.ndarray, normals: np.ndarray,
+                           form_factor: str = "exact",
+                           border_fade_texels: float = DEFAULT_BORDER_FADE_TEXELS) -> np.ndarray:
+    """``aoVolumeOcclusionLocal``: AO term (N,) at volume coordinates ``uvw`` (N, 3) with
+    ``normals`` (N, 3) in mesh space; 0 outside [0, 1]^3 (NaN counts as outside)."""
+    uvw = np.asarray(uvw, dtype=np.float64).reshape(-1, 3)
+    normals = np.asarray(normals, dtype=np.float64).reshape(-1, 3)
+    if len(uvw) != len(normals):
+        raise ValueError(f"points and normals differ in length: {len(uvw)} vs {len(normals)}")
+    inside = np.all((uvw >= 0.0) & (uvw <= 1.0), axis=1)
+    out = np.zeros(len(uvw), dtype=np.float64)
+    if inside.any():
+        nz, ny, nx = data.shape[:3]
+        fade = border_fade(uvw[inside], (nx, ny, nz), border_fade_texels)
+        occ = directed_occlusion(sample_trilinear(data, uvw[inside]), normals[inside], form_factor)
+        out[inside] = np.where(fade <= 0.0, 0.0, fade * occ)
+    return out
+
+
 def volume_occlusion(data: np.ndarray, bounds: np.ndarray, points: np.ndarray,
-                     normals: np.ndarray) -> np.ndarray:
+                     normals: np.ndarray, form_factor: str = "exact",
+                     border_fade_texels: float = DEFAULT_BORDER_FADE_TEXELS) -> np.ndarray:
     """AO term (N,) at ``points`` (N, 3) with ``normals`` (N, 3), both in mesh coordinates.
 
     ``data`` is a volume's (nz, ny, nx, 4) array and ``bounds`` its (2, 3) box; points outside
-    the box get 0, like ``aoVolumeOcclusionLocal``.
+    the box get 0, like ``aoVolumeOcclusionLocal`` (border fade included).
     """
     points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
-    normals = np.asarray(normals, dtype=np.float64).reshape(-1, 3)
-    if len(points) != len(normals):
-        raise ValueError(f"points and normals differ in length: {len(points)} vs {len(normals)}")
     bounds = np.asarray(bounds, dtype=np.float64)
     uvw = (points - bounds[0]) / (bounds[1] - bounds[0])
-    inside = np.all((uvw >= 0.0) & (uvw <= 1.0), axis=1)
-    out = np.zeros(len(points), dtype=np.float64)
-    if inside.any():
-        out[inside] = directed_occlusion(sample_trilinear(data, uvw[inside]), normals[inside])
-    return out
+    return volume_occlusion_local(data, uvw, normals, form_factor, border_fade_texels)
+
+
+def uvw_matrix(bounds: np.ndarray) -> np.ndarray:
+    """(4, 4) matrix taking mesh coordinates to a volume's uvw in [0, 1]^3 (column vectors)."""
+    bounds = np.asarray(bounds, dtype=np.float64)
+    extent = bounds[1] - bounds[0]
+    m = np.eye(4)
+    m[:3, :3] = np.diag(1.0 / extent)
+    m[:3, 3] = -bounds[0] / extent
+    return m
+
+
+def object_normals(world_to_volume: np.ndarray, normals: np.ndarray) -> np.ndarray:
+    """``aoObjectNormal``: world normals (N, 3) into the volume's mesh space, unnormalised.
+
+    Exact (up to length) when ``world_to_volume`` is ``uvw_matrix @ inverse(model)`` for a
+    model matrix of rotation, uniform scale and translation.
+    """
+    lin = np.asarray(world_to_volume, dtype=np.float64)[:3, :3]
+    row_length = np.linalg.norm(lin, axis=1)
+    ln = np.asarray(normals, dtype=np.float64).reshape(-1, 3) @ lin.T
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.where(row_length > 0.0, ln / row_length, 0.0)
+
+
+def volume_occlusion_world(data: np.ndarray, world_to_volume: np.ndarray, points: np.ndarray,
+                           normals: np.ndarray, form_factor: str = "exact",
+                           border_fade_texels: float = DEFAULT_BORDER_FADE_TEXELS) -> np.ndarray:
+    """``aoVolumeOcclusion``: AO term (N,) at world ``points`` (N, 3) with world ``normals``
+    (N, 3); ``world_to_volume`` (4, 4) maps world space to uvw (column vectors)."""
+    m = np.asarray(world_to_volume, dtype=np.float64)
+    points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    uvw = points @ m[:3, :3].T + m[:3, 3]
+    return volume_occlusion_local(data, uvw, object_normals(m, normals), form_factor,
+                                  border_fade_texels)

@@ -2,51 +2,109 @@
 
 from __future__ import annotations
 
+from typing import Optional
+
 import moderngl
 import numpy as np
 
+from .evaluate import FORM_FACTORS
 from .gl.context import Context
 
 
+def _library_defines(form_factor: str, border_fade_texels: Optional[float]) -> dict:
+    """``#define``s of ``shaders/lib/ao_volume.glsl`` for a form factor and a fade width."""
+    defines = {"AO_FORM_FACTOR": FORM_FACTORS.index(form_factor)} if form_factor != "exact" else {}
+    if border_fade_texels is not None:
+        defines["AO_BORDER_FADE_TEXELS"] = f"{float(border_fade_texels)!r}"
+    return defines
+
+
 def _run(ctx: Context, mode: int, first: np.ndarray, normals: np.ndarray,
-         texture: moderngl.Texture3D | None = None) -> np.ndarray:
+         texture: moderngl.Texture3D | None = None, defines: Optional[dict] = None,
+         world_to_volume: Optional[np.ndarray] = None, channels: int = 1) -> np.ndarray:
     n = len(first)
     packed = np.zeros((n, 2, 4), dtype=np.float32)
     packed[:, 0, : first.shape[1]] = first
     packed[:, 1, :3] = normals
-    shader = ctx.compute("tools/evaluate_points.comp", {"EVAL_MODE": mode})
+    shader = ctx.compute("tools/evaluate_points.comp", {"EVAL_MODE": mode, **(defines or {})})
     inputs = ctx.gl.buffer(packed.tobytes())
-    outputs = ctx.gl.buffer(reserve=4 * max(n, 1))
+    outputs = ctx.gl.buffer(reserve=4 * channels * max(n, 1))
     try:
         inputs.bind_to_storage_buffer(0)
         outputs.bind_to_storage_buffer(1)
         if texture is not None:
             texture.use(0)
             shader["u_volume"].value = 0
+        if world_to_volume is not None:
+            # moderngl takes matrices column-major: the bytes of the transpose.
+            shader["u_worldToVolume"].write(np.asarray(world_to_volume, np.float32).T.tobytes())
         shader["u_count"].value = n
         shader.run((n + 63) // 64, 1, 1)
         ctx.gl.memory_barrier()
-        return np.frombuffer(outputs.read(), dtype=np.float32)[:n].copy()
+        out = np.frombuffer(outputs.read(), dtype=np.float32)[: n * channels].copy()
+        return out if channels == 1 else out.reshape(n, channels)
     finally:
         inputs.release()
         outputs.release()
 
 
-def directed_occlusion_gpu(ctx: Context, dsa: np.ndarray, normals: np.ndarray) -> np.ndarray:
+def directed_occlusion_gpu(ctx: Context, dsa: np.ndarray, normals: np.ndarray,
+                           form_factor: str = "exact") -> np.ndarray:
     """GLSL ``aoDirectedOcclusion`` for ``dsa`` (N, 4) and ``normals`` (N, 3); returns (N,) float32."""
-    return _run(ctx, 0, np.asarray(dsa, np.float32), np.asarray(normals, np.float32))
+    return _run(ctx, 0, np.asarray(dsa, np.float32), np.asarray(normals, np.float32),
+                defines=_library_defines(form_factor, None))
 
 
-def volume_occlusion_gpu(ctx: Context, data: np.ndarray, bounds: np.ndarray, points: np.ndarray,
-                         normals: np.ndarray) -> np.ndarray:
-    """GLSL ``aoVolumeOcclusionLocal`` on an RGBA32F texture made from ``data`` (nz, ny, nx, 4)."""
+def cap_form_factor_gpu(ctx: Context, cos_theta: np.ndarray, cos_alpha: np.ndarray,
+                        form_factor: str = "exact") -> np.ndarray:
+    """GLSL ``aoCapFormFactor`` at (N,) pairs; returns (N,) float32."""
+    first = np.stack([cos_theta, cos_alpha], axis=1).astype(np.float32)
+    return _run(ctx, 4, first, np.zeros((len(first), 3), np.float32),
+                defines=_library_defines(form_factor, None))
+
+
+def volume_texture(ctx: Context, data: np.ndarray) -> moderngl.Texture3D:
+    """The texture the library expects: RGBA32F from ``data`` (nz, ny, nx, 4), LINEAR, CLAMP_TO_EDGE."""
     nz, ny, nx = data.shape[:3]
     tex = ctx.gl.texture3d((nx, ny, nz), 4, np.ascontiguousarray(data, np.float32).tobytes(), dtype="f4")
     tex.filter = (moderngl.LINEAR, moderngl.LINEAR)
     tex.repeat_x = tex.repeat_y = tex.repeat_z = False
+    return tex
+
+
+def volume_occlusion_gpu(ctx: Context, data: np.ndarray, bounds: np.ndarray, points: np.ndarray,
+                         normals: np.ndarray, form_factor: str = "exact",
+                         border_fade_texels: Optional[float] = None) -> np.ndarray:
+    """GLSL ``aoVolumeOcclusionLocal`` on an RGBA32F texture made from ``data`` (nz, ny, nx, 4).
+
+    ``border_fade_texels`` None keeps the library's default ``AO_BORDER_FADE_TEXELS``.
+    """
+    tex = volume_texture(ctx, data)
     try:
         bounds = np.asarray(bounds, np.float64)
         uvw = (np.asarray(points, np.float64) - bounds[0]) / (bounds[1] - bounds[0])
-        return _run(ctx, 1, uvw.astype(np.float32), np.asarray(normals, np.float32), tex)
+        return _run(ctx, 1, uvw.astype(np.float32), np.asarray(normals, np.float32), tex,
+                    defines=_library_defines(form_factor, border_fade_texels))
     finally:
         tex.release()
+
+
+def volume_occlusion_world_gpu(ctx: Context, data: np.ndarray, world_to_volume: np.ndarray,
+                               points: np.ndarray, normals: np.ndarray, form_factor: str = "exact",
+                               border_fade_texels: Optional[float] = None) -> np.ndarray:
+    """GLSL ``aoVolumeOcclusion`` (the engine entry point) at world ``points`` (N, 3)."""
+    tex = volume_texture(ctx, data)
+    try:
+        return _run(ctx, 2, np.asarray(points, np.float32), np.asarray(normals, np.float32), tex,
+                    defines=_library_defines(form_factor, border_fade_texels),
+                    world_to_volume=world_to_volume)
+    finally:
+        tex.release()
+
+
+def object_normals_gpu(ctx: Context, world_to_volume: np.ndarray, normals: np.ndarray) -> np.ndarray:
+    """GLSL ``aoObjectNormal`` for world ``normals`` (N, 3); returns (N, 3) float32."""
+    n = np.asarray(normals, np.float32)
+    out = _run(ctx, 3, np.zeros((len(n), 3), np.float32), n, world_to_volume=world_to_volume,
+               channels=4)
+    return out[:, :3]

@@ -59,6 +59,15 @@ class AOVolume:
         """
         return evaluate.volume_occlusion(self.data, self.bounds, points, normals)
 
+    def world_to_volume(self, model: Optional[np.ndarray] = None) -> np.ndarray:
+        """The ``worldToVolume`` matrix (4, 4) of ``aoVolumeOcclusion`` for an object placed by
+        ``model`` (4, 4, mesh to world, column vectors; rotation, uniform scale, translation).
+        ``None`` means the identity: world and mesh coordinates coincide."""
+        uvw = evaluate.uvw_matrix(self.bounds)
+        if model is None:
+            return uvw
+        return uvw @ np.linalg.inv(np.asarray(model, dtype=np.float64))
+
     # -- files -----------------------------------------------------------------------------
     def save(self, path: os.PathLike | str) -> Path:
         """Write an ``.npz`` (no pickle) atomically; returns the path."""

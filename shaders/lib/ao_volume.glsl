@@ -11,10 +11,36 @@
 //
 // Returned value: occlusion in [0, 1], the cosine-weighted fraction of the hemisphere around
 // the normal that the occluders block. Shade with ambient * (1.0 - occlusion).
+//
+// Entry point for engines:
+//   float aoVolumeOcclusion(sampler3D volume, mat4 worldToVolume, vec3 worldPos, vec3 worldNormal)
+// worldToVolume maps world space to the volume's uvw in [0, 1]^3: (uvw-from-mesh) times the
+// inverse of the object's model matrix, which may rotate, translate and scale uniformly.
+// Points outside the volume get exactly 0; the term fades to 0 over the outer
+// AO_BORDER_FADE_TEXELS texels so the box's faces leave no seam.
+//
+// Switches (#define before including):
+//   AO_FORM_FACTOR         AO_FORM_FACTOR_EXACT (default): Snyder's horizon-clipped cap;
+//                          AO_FORM_FACTOR_FAST: a blend of UE4's horizon wrap and the chord,
+//                          no inverse trig, within 0.014 of the exact form factor.
+//   AO_BORDER_FADE_TEXELS  width of the border fade in texels (default 2.0; 0.0 turns it off).
+// OpenGL ES 3.00 has no default precision for sampler3D: declare
+//   precision highp float; precision highp sampler3D;
+// before including this file.
 #ifndef AOGPU_AO_VOLUME_GLSL
 #define AOGPU_AO_VOLUME_GLSL
 
 #define AO_PI 3.14159265358979
+
+#define AO_FORM_FACTOR_EXACT 0
+#define AO_FORM_FACTOR_FAST 1
+#ifndef AO_FORM_FACTOR
+#define AO_FORM_FACTOR AO_FORM_FACTOR_EXACT
+#endif
+
+#ifndef AO_BORDER_FADE_TEXELS
+#define AO_BORDER_FADE_TEXELS 2.0
+#endif
 
 // Form factor of a spherical cap of half-angle alpha (cosAlpha >= 0, i.e. at most a
 // hemisphere) whose axis is at angle theta from the normal, clipped by the horizon:
@@ -38,13 +64,43 @@ float aoSmallCapFormFactor(float cosTheta, float cosAlpha)
     return clamp(ff * (1.0 / AO_PI), 0.0, 1.0);
 }
 
+// The cheap variant of aoSmallCapFormFactor: exact outside the horizon band
+// |cosTheta| < sinAlpha; inside it, UE4's quadratic horizon wrap (Karis 2013), which is right
+// for narrow caps, blended toward the chord, which is exact for a hemisphere. The blend weight
+// (1 - cosAlpha)^2.5 was fitted on a 1601^2 grid of (cosTheta, cosAlpha): largest error 0.0136,
+// mean 0.003, continuous in both arguments (also across the hemisphere, via aoCapFormFactor).
+float aoSmallCapFormFactorFast(float cosTheta, float cosAlpha)
+{
+    float sin2Alpha = max(1.0 - cosAlpha * cosAlpha, 0.0);
+    float sinAlpha = sqrt(sin2Alpha);
+    if (cosTheta >= sinAlpha)
+        return cosTheta * sin2Alpha;
+    if (cosTheta <= -sinAlpha)
+        return 0.0;
+    float u = 1.0 - cosAlpha;
+    float t = u * u * sqrt(u);                     // 0 for a point cap, 1 for a hemisphere
+    float h = cosTheta + sinAlpha;                 // in (0, 2 sinAlpha): sinAlpha > 0 here
+    float wrap = h * h / (4.0 * sinAlpha);
+    float chord = 0.5 * h;
+    return clamp(sin2Alpha * mix(wrap, chord, t), 0.0, 1.0);
+}
+
+float aoSmallCapFormFactorSelected(float cosTheta, float cosAlpha)
+{
+#if AO_FORM_FACTOR == AO_FORM_FACTOR_FAST
+    return aoSmallCapFormFactorFast(cosTheta, cosAlpha);
+#else
+    return aoSmallCapFormFactor(cosTheta, cosAlpha);
+#endif
+}
+
 // Any cap: one larger than a hemisphere is the sphere minus the opposite small cap, and
-// the whole sphere's form factor is 1.
+// the whole sphere's form factor is 1. AO_FORM_FACTOR picks the small-cap function.
 float aoCapFormFactor(float cosTheta, float cosAlpha)
 {
     if (cosAlpha >= 0.0)
-        return aoSmallCapFormFactor(cosTheta, cosAlpha);
-    return 1.0 - aoSmallCapFormFactor(-cosTheta, -cosAlpha);
+        return aoSmallCapFormFactorSelected(cosTheta, cosAlpha);
+    return 1.0 - aoSmallCapFormFactorSelected(-cosTheta, -cosAlpha);
 }
 
 // Occlusion of one directed solid angle `dsa` = (xyz, w) seen by unit normal `n`.
@@ -66,13 +122,52 @@ float aoDirectedOcclusion(vec4 dsa, vec3 n)
     return mix(w, cap, directionality);
 }
 
+// 1 deep inside the volume, falling smoothly (smoothstep) to 0 at its faces over
+// AO_BORDER_FADE_TEXELS texels; `size` is the texture size in texels.
+float aoBorderFade(vec3 uvw, vec3 size)
+{
+    float width = float(AO_BORDER_FADE_TEXELS);
+    if (width <= 0.0)
+        return 1.0;
+    vec3 d = min(uvw, vec3(1.0) - uvw) * size;     // texels to the nearest face, per axis
+    float t = clamp(min(min(d.x, d.y), d.z) / width, 0.0, 1.0);
+    return t * t * (3.0 - 2.0 * t);
+}
+
 // Sample at volume coordinates uvw in [0, 1]^3 (0 outside) with a normal in the volume's
-// object (mesh) space.
+// object (mesh) space. The inside test is written so that NaN coordinates fail it too.
 float aoVolumeOcclusionLocal(sampler3D volume, vec3 uvw, vec3 objectNormal)
 {
-    if (any(lessThan(uvw, vec3(0.0))) || any(greaterThan(uvw, vec3(1.0))))
+    if (!(all(greaterThanEqual(uvw, vec3(0.0))) && all(lessThanEqual(uvw, vec3(1.0)))))
         return 0.0;
-    return aoDirectedOcclusion(texture(volume, uvw), objectNormal);
+    float fade = aoBorderFade(uvw, vec3(textureSize(volume, 0)));
+    if (fade <= 0.0)
+        return 0.0;
+    return fade * aoDirectedOcclusion(texture(volume, uvw), objectNormal);
+}
+
+// A world-space normal brought into the volume's object (mesh) space. With L = mat3(worldToVolume)
+// = diag(1 / extent) * R^T / s for a model matrix of rotation R, uniform scale s and any
+// translation, row i of L has length 1 / (extent_i * s), so (L n)_i / |row_i(L)| = (R^T n)_i:
+// the object-space normal, whatever the cell shape. Not normalised (aoDirectedOcclusion does
+// that); a zero normal or a degenerate matrix gives a zero vector, which is safe there.
+vec3 aoObjectNormal(mat4 worldToVolume, vec3 worldNormal)
+{
+    mat3 l = mat3(worldToVolume);
+    vec3 rowLength = vec3(length(vec3(l[0][0], l[1][0], l[2][0])),
+                          length(vec3(l[0][1], l[1][1], l[2][1])),
+                          length(vec3(l[0][2], l[1][2], l[2][2])));
+    vec3 ln = l * worldNormal;
+    return vec3(rowLength.x > 0.0 ? ln.x / rowLength.x : 0.0,
+                rowLength.y > 0.0 ? ln.y / rowLength.y : 0.0,
+                rowLength.z > 0.0 ? ln.z / rowLength.z : 0.0);
+}
+
+// The engine entry point: occlusion in [0, 1] at a world-space point and normal.
+float aoVolumeOcclusion(sampler3D volume, mat4 worldToVolume, vec3 worldPos, vec3 worldNormal)
+{
+    vec3 uvw = (worldToVolume * vec4(worldPos, 1.0)).xyz;
+    return aoVolumeOcclusionLocal(volume, uvw, aoObjectNormal(worldToVolume, worldNormal));
 }
 
 #endif
