@@ -13,7 +13,10 @@ import numpy as np
 FORM_FACTORS = ("exact", "fast")
 
 #: Default ``AO_BORDER_FADE_TEXELS``: the term fades to 0 over this many texels at the faces.
-DEFAULT_BORDER_FADE_TEXELS = 2.0
+DEFAULT_BORDER_FADE_TEXELS = 3.0
+
+#: Default ``AO_NORMAL_OFFSET_TEXELS``: the volume is read this many texels out along the normal.
+DEFAULT_NORMAL_OFFSET_TEXELS = 1.0
 
 
 def small_cap_form_factor(cos_theta: np.ndarray, cos_alpha: np.ndarray) -> np.ndarray:
@@ -126,9 +129,21 @@ def border_fade(uvw: np.ndarray, size: np.ndarray,
     return t * t * (3.0 - 2.0 * t)
 
 
+def normal_offset(normals: np.ndarray, size: np.ndarray,
+                  texels: float = DEFAULT_NORMAL_OFFSET_TEXELS) -> np.ndarray:
+    """``aoNormalOffset``: uvw steps (N, 3), ``texels`` along the unit normals (N, 3), per axis
+    in that axis' texels; zero for zero normals. ``size`` (3,) is (nx, ny, nz)."""
+    n = np.asarray(normals, dtype=np.float64).reshape(-1, 3)
+    length = np.linalg.norm(n, axis=1, keepdims=True)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        step = np.where(length > 0.0, (texels / length) * n / np.asarray(size, dtype=np.float64), 0.0)
+    return step
+
+
 def volume_occlusion_local(data: np.ndarray, uvw: np.ndarray, normals: np.ndarray,
                            form_factor: str = "exact",
-                           border_fade_texels: float = DEFAULT_BORDER_FADE_TEXELS) -> np.ndarray:
+                           border_fade_texels: float = DEFAULT_BORDER_FADE_TEXELS,
+                           normal_offset_texels: float = DEFAULT_NORMAL_OFFSET_TEXELS) -> np.ndarray:
     """``aoVolumeOcclusionLocal``: AO term (N,) at volume coordinates ``uvw`` (N, 3) with
     ``normals`` (N, 3) in mesh space; 0 outside [0, 1]^3 (NaN counts as outside)."""
     uvw = np.asarray(uvw, dtype=np.float64).reshape(-1, 3)
@@ -139,24 +154,28 @@ def volume_occlusion_local(data: np.ndarray, uvw: np.ndarray, normals: np.ndarra
     out = np.zeros(len(uvw), dtype=np.float64)
     if inside.any():
         nz, ny, nx = data.shape[:3]
-        fade = border_fade(uvw[inside], (nx, ny, nz), border_fade_texels)
-        occ = directed_occlusion(sample_trilinear(data, uvw[inside]), normals[inside], form_factor)
+        size = (nx, ny, nz)
+        fade = border_fade(uvw[inside], size, border_fade_texels)
+        at = uvw[inside] + normal_offset(normals[inside], size, normal_offset_texels)
+        occ = directed_occlusion(sample_trilinear(data, at), normals[inside], form_factor)
         out[inside] = np.where(fade <= 0.0, 0.0, fade * occ)
     return out
 
 
 def volume_occlusion(data: np.ndarray, bounds: np.ndarray, points: np.ndarray,
                      normals: np.ndarray, form_factor: str = "exact",
-                     border_fade_texels: float = DEFAULT_BORDER_FADE_TEXELS) -> np.ndarray:
+                     border_fade_texels: float = DEFAULT_BORDER_FADE_TEXELS,
+                     normal_offset_texels: float = DEFAULT_NORMAL_OFFSET_TEXELS) -> np.ndarray:
     """AO term (N,) at ``points`` (N, 3) with ``normals`` (N, 3), both in mesh coordinates.
 
     ``data`` is a volume's (nz, ny, nx, 4) array and ``bounds`` its (2, 3) box; points outside
-    the box get 0, like ``aoVolumeOcclusionLocal`` (border fade included).
+    the box get 0, like ``aoVolumeOcclusionLocal`` (border fade and normal offset included).
     """
     points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
     bounds = np.asarray(bounds, dtype=np.float64)
     uvw = (points - bounds[0]) / (bounds[1] - bounds[0])
-    return volume_occlusion_local(data, uvw, normals, form_factor, border_fade_texels)
+    return volume_occlusion_local(data, uvw, normals, form_factor, border_fade_texels,
+                                  normal_offset_texels)
 
 
 def uvw_matrix(bounds: np.ndarray) -> np.ndarray:
@@ -184,11 +203,12 @@ def object_normals(world_to_volume: np.ndarray, normals: np.ndarray) -> np.ndarr
 
 def volume_occlusion_world(data: np.ndarray, world_to_volume: np.ndarray, points: np.ndarray,
                            normals: np.ndarray, form_factor: str = "exact",
-                           border_fade_texels: float = DEFAULT_BORDER_FADE_TEXELS) -> np.ndarray:
+                           border_fade_texels: float = DEFAULT_BORDER_FADE_TEXELS,
+                           normal_offset_texels: float = DEFAULT_NORMAL_OFFSET_TEXELS) -> np.ndarray:
     """``aoVolumeOcclusion``: AO term (N,) at world ``points`` (N, 3) with world ``normals``
     (N, 3); ``world_to_volume`` (4, 4) maps world space to uvw (column vectors)."""
     m = np.asarray(world_to_volume, dtype=np.float64)
     points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
     uvw = points @ m[:3, :3].T + m[:3, 3]
     return volume_occlusion_local(data, uvw, object_normals(m, normals), form_factor,
-                                  border_fade_texels)
+                                  border_fade_texels, normal_offset_texels)

@@ -11,11 +11,14 @@ from .evaluate import FORM_FACTORS
 from .gl.context import Context
 
 
-def _library_defines(form_factor: str, border_fade_texels: Optional[float]) -> dict:
-    """``#define``s of ``shaders/lib/ao_volume.glsl`` for a form factor and a fade width."""
+def _library_defines(form_factor: str, border_fade_texels: Optional[float] = None,
+                     normal_offset_texels: Optional[float] = None) -> dict:
+    """``#define``s of ``shaders/lib/ao_volume.glsl``; None keeps the library's default."""
     defines = {"AO_FORM_FACTOR": FORM_FACTORS.index(form_factor)} if form_factor != "exact" else {}
     if border_fade_texels is not None:
         defines["AO_BORDER_FADE_TEXELS"] = f"{float(border_fade_texels)!r}"
+    if normal_offset_texels is not None:
+        defines["AO_NORMAL_OFFSET_TEXELS"] = f"{float(normal_offset_texels)!r}"
     return defines
 
 
@@ -74,29 +77,31 @@ def volume_texture(ctx: Context, data: np.ndarray) -> moderngl.Texture3D:
 
 def volume_occlusion_gpu(ctx: Context, data: np.ndarray, bounds: np.ndarray, points: np.ndarray,
                          normals: np.ndarray, form_factor: str = "exact",
-                         border_fade_texels: Optional[float] = None) -> np.ndarray:
+                         border_fade_texels: Optional[float] = None,
+                         normal_offset_texels: Optional[float] = None) -> np.ndarray:
     """GLSL ``aoVolumeOcclusionLocal`` on an RGBA32F texture made from ``data`` (nz, ny, nx, 4).
 
-    ``border_fade_texels`` None keeps the library's default ``AO_BORDER_FADE_TEXELS``.
+    ``border_fade_texels`` / ``normal_offset_texels`` None keep the library's defaults.
     """
     tex = volume_texture(ctx, data)
     try:
         bounds = np.asarray(bounds, np.float64)
         uvw = (np.asarray(points, np.float64) - bounds[0]) / (bounds[1] - bounds[0])
         return _run(ctx, 1, uvw.astype(np.float32), np.asarray(normals, np.float32), tex,
-                    defines=_library_defines(form_factor, border_fade_texels))
+                    defines=_library_defines(form_factor, border_fade_texels, normal_offset_texels))
     finally:
         tex.release()
 
 
 def volume_occlusion_world_gpu(ctx: Context, data: np.ndarray, world_to_volume: np.ndarray,
                                points: np.ndarray, normals: np.ndarray, form_factor: str = "exact",
-                               border_fade_texels: Optional[float] = None) -> np.ndarray:
+                               border_fade_texels: Optional[float] = None,
+                               normal_offset_texels: Optional[float] = None) -> np.ndarray:
     """GLSL ``aoVolumeOcclusion`` (the engine entry point) at world ``points`` (N, 3)."""
     tex = volume_texture(ctx, data)
     try:
         return _run(ctx, 2, np.asarray(points, np.float32), np.asarray(normals, np.float32), tex,
-                    defines=_library_defines(form_factor, border_fade_texels),
+                    defines=_library_defines(form_factor, border_fade_texels, normal_offset_texels),
                     world_to_volume=world_to_volume)
     finally:
         tex.release()

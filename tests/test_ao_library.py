@@ -80,13 +80,13 @@ def test_world_entry_is_invariant_under_moving_the_object(rng):
 
 
 def test_border_fade_is_continuous_and_zero_outside(rng):
-    data = np.zeros((6, 6, 6, 4), np.float32)
+    data = np.zeros((12, 12, 12, 4), np.float32)
     data[..., 3] = 0.5                          # uniform occlusion everywhere, no direction
     # March from the centre out through the +x face: the term falls smoothly to 0.
     x = np.linspace(0.5, 1.2, 701)
     uvw = np.stack([x, np.full_like(x, 0.5), np.full_like(x, 0.5)], axis=1)
     occ = evaluate.volume_occlusion_local(data, uvw, np.tile([0, 1, 0], (len(x), 1)))
-    width = evaluate.DEFAULT_BORDER_FADE_TEXELS / 6
+    width = evaluate.DEFAULT_BORDER_FADE_TEXELS / 12
     assert np.all(occ[x > 1.0] == 0.0)
     np.testing.assert_allclose(occ[x <= 1.0 - width], 0.5, atol=1e-12)
     assert np.abs(np.diff(occ)).max() < 0.01  # no seam: steps of 0.001 uvw change it little
@@ -106,6 +106,22 @@ def test_fast_form_factor_error_is_as_documented():
     below = evaluate.cap_form_factor(c1, np.full_like(c1, 1e-7), "fast")
     above = evaluate.cap_form_factor(c1, np.full_like(c1, -1e-7), "fast")
     assert np.abs(below - above).max() < 1e-5
+
+
+def test_normal_offset_reads_outside_the_surface_cell():
+    # One occupied layer at z cell 4 whose occluders lie toward -z (below); a receiver on its
+    # top face with normal +z reads the layer itself at offset 0 but the open cell above at 1.
+    data = np.zeros((10, 10, 10, 4), np.float32)
+    data[4, ..., 3] = 0.6
+    data[4, ..., 2] = -0.0                      # no direction: uniform occlusion 0.6
+    uvw = np.array([[0.5, 0.5, 0.45]])          # centre of cell 4 on z
+    up = np.array([[0.0, 0.0, 1.0]])
+    at_point = evaluate.volume_occlusion_local(data, uvw, up, normal_offset_texels=0.0)
+    offset = evaluate.volume_occlusion_local(data, uvw, up, normal_offset_texels=1.0)
+    np.testing.assert_allclose(at_point, 0.6, atol=1e-12)
+    np.testing.assert_allclose(offset, 0.0, atol=1e-12)
+    # A zero normal does not move the read (and gets the uniform occlusion).
+    np.testing.assert_allclose(evaluate.volume_occlusion_local(data, uvw, 0 * up), 0.6, atol=1e-12)
 
 
 def test_unknown_form_factor_is_rejected():
@@ -185,19 +201,20 @@ def test_local_entry_gpu_matches_numpy(ctx, rng, form_factor):
 
 
 @pytest.mark.parametrize("form_factor", ["exact", "fast"])
-@pytest.mark.parametrize("fade", [None, 0.0, 0.75])
-def test_world_entry_gpu_matches_numpy(ctx, rng, form_factor, fade):
+@pytest.mark.parametrize("fade,offset", [(None, None), (0.0, 0.0), (0.75, 2.5)])
+def test_world_entry_gpu_matches_numpy(ctx, rng, form_factor, fade, offset):
     data = random_volume(rng)
     model = random_similarity(rng)
     w2v = evaluate.uvw_matrix(BOUNDS) @ np.linalg.inv(model)
     p_obj = rng.uniform(BOUNDS[0] - 0.3, BOUNDS[1] + 0.3, (20000, 3))
     points = p_obj @ model[:3, :3].T + model[:3, 3]
     normals = random_normals(rng, 20000)
-    got = volume_occlusion_world_gpu(ctx, data, w2v, points, normals, form_factor, fade)
+    got = volume_occlusion_world_gpu(ctx, data, w2v, points, normals, form_factor, fade, offset)
     width = evaluate.DEFAULT_BORDER_FADE_TEXELS if fade is None else fade
+    step = evaluate.DEFAULT_NORMAL_OFFSET_TEXELS if offset is None else offset
     # Compare against the mirror fed the same float32 inputs the GPU saw.
     want = evaluate.volume_occlusion_world(data, w2v.astype(np.float32), points.astype(np.float32),
-                                           normals.astype(np.float32), form_factor, width)
+                                           normals.astype(np.float32), form_factor, width, step)
     inside = np.all((p_obj >= BOUNDS[0]) & (p_obj <= BOUNDS[1]), axis=1)
     assert inside.sum() > 5000 and (~inside).sum() > 2000
     # Points near a face can land on either side of it in float32: skip the thin shell where

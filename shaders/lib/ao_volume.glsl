@@ -23,7 +23,10 @@
 //   AO_FORM_FACTOR         AO_FORM_FACTOR_EXACT (default): Snyder's horizon-clipped cap;
 //                          AO_FORM_FACTOR_FAST: a blend of UE4's horizon wrap and the chord,
 //                          no inverse trig, within 0.014 of the exact form factor.
-//   AO_BORDER_FADE_TEXELS  width of the border fade in texels (default 2.0; 0.0 turns it off).
+//   AO_BORDER_FADE_TEXELS  width of the border fade in texels (default 3.0; 0.0 turns it off).
+//   AO_NORMAL_OFFSET_TEXELS  read the volume this many texels out along the normal (default
+//                          1.0; 0.0 reads at the point), so open surfaces are not darkened by
+//                          the occlusion their own cell holds.
 // OpenGL ES 3.00 has no default precision for sampler3D: declare
 //   precision highp float; precision highp sampler3D;
 // before including this file.
@@ -38,8 +41,12 @@
 #define AO_FORM_FACTOR AO_FORM_FACTOR_EXACT
 #endif
 
+#ifndef AO_NORMAL_OFFSET_TEXELS
+#define AO_NORMAL_OFFSET_TEXELS 1.0
+#endif
+
 #ifndef AO_BORDER_FADE_TEXELS
-#define AO_BORDER_FADE_TEXELS 2.0
+#define AO_BORDER_FADE_TEXELS 3.0
 #endif
 
 // Form factor of a spherical cap of half-angle alpha (cosAlpha >= 0, i.e. at most a
@@ -134,16 +141,29 @@ float aoBorderFade(vec3 uvw, vec3 size)
     return t * t * (3.0 - 2.0 * t);
 }
 
+// The step from a surface point to where it reads the volume: AO_NORMAL_OFFSET_TEXELS texels
+// along the unit object-space normal, per axis in that axis' texels. It moves the read out of
+// the cell that the surface itself seeded, which would otherwise darken open surfaces.
+vec3 aoNormalOffset(vec3 objectNormal, vec3 size)
+{
+    float len = length(objectNormal);
+    if (len <= 0.0)
+        return vec3(0.0);
+    return (float(AO_NORMAL_OFFSET_TEXELS) / len) * objectNormal / size;
+}
+
 // Sample at volume coordinates uvw in [0, 1]^3 (0 outside) with a normal in the volume's
 // object (mesh) space. The inside test is written so that NaN coordinates fail it too.
 float aoVolumeOcclusionLocal(sampler3D volume, vec3 uvw, vec3 objectNormal)
 {
     if (!(all(greaterThanEqual(uvw, vec3(0.0))) && all(lessThanEqual(uvw, vec3(1.0)))))
         return 0.0;
-    float fade = aoBorderFade(uvw, vec3(textureSize(volume, 0)));
+    vec3 size = vec3(textureSize(volume, 0));
+    float fade = aoBorderFade(uvw, size);
     if (fade <= 0.0)
         return 0.0;
-    return fade * aoDirectedOcclusion(texture(volume, uvw), objectNormal);
+    vec3 at = uvw + aoNormalOffset(objectNormal, size);
+    return fade * aoDirectedOcclusion(texture(volume, at), objectNormal);
 }
 
 // A world-space normal brought into the volume's object (mesh) space. With L = mat3(worldToVolume)

@@ -1,0 +1,144 @@
+"""The paper's figure as a picture: model, a slice of its occlusion field, the evaluated AO
+term, and the scene without and with AO, side by side (Willmott 2013, title figure)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Optional
+
+import numpy as np
+from PIL import Image, ImageDraw, ImageFont
+
+from .. import evaluate
+from ..errors import SceneError
+from ..mesh import Mesh
+from ..volume import AOVolume
+from .geometry import choose_up
+from .renderer import Renderer, to_uint8
+from .scene import Camera, Ground, Scene, SceneObject, placement
+from .transforms import UP_AXES, transform_points
+
+PANELS = ("model", "occlusion field (slice)", "AO term", "without AO", "with AO")
+
+
+@dataclass
+class View:
+    """How the standard scene is framed. Angles in degrees; ``distance`` scales the distance
+    that just fits the model's bounding sphere; ``up`` is a mesh axis or ``auto``."""
+
+    azimuth: float = 35.0
+    elevation: float = 25.0
+    distance: float = 0.9
+    fov_y: float = 30.0
+    up: str = "auto"
+
+
+def standard_scene(mesh: Mesh, volume: Optional[AOVolume], view: View = View()) -> tuple[Scene, str]:
+    """One object standing on a ground plane, lit and framed by ``view``; returns the scene
+    and the up axis used (``auto`` resolved by :func:`aogpu.render.geometry.choose_up`)."""
+    up = choose_up(mesh) if view.up == "auto" else view.up
+    if up not in UP_AXES:
+        raise SceneError(f"up must be auto or one of {', '.join(UP_AXES)}, not {view.up!r}")
+    obj = SceneObject(mesh, volume, placement(mesh, up))
+    lo, hi = obj.world_bounds()
+    radius = float(np.linalg.norm(hi - lo) / 2)
+    centre = (lo + hi) / 2
+    camera = Camera.orbit(centre, radius, view.azimuth, view.elevation, view.distance, view.fov_y)
+    camera.far = camera.far + 60.0 * radius
+    ground = Ground(height=0.0, half_size=40.0 * radius, center=(centre[0], centre[2]))
+    return Scene([obj], camera, ground=ground), up
+
+
+def field_slice(obj: SceneObject, camera: Camera, size: tuple[int, int],
+                background=(255, 255, 255)) -> np.ndarray:
+    """(H, W, 3) uint8 picture of the occlusion field on the vertical plane through the
+    volume's centre that faces ``camera``: brightness 1 - W, tinted by the direction toward
+    the occluders (world xyz * 0.5 + 0.5), the mesh's cut drawn in black."""
+    volume = obj.volume
+    if volume is None:
+        raise SceneError("the object has no volume to slice")
+    width, height = size
+    corners = np.array([[x, y, z] for x in volume.bounds[:, 0] for y in volume.bounds[:, 1]
+                        for z in volume.bounds[:, 2]])
+    world = transform_points(obj.model, corners)
+    centre = world.mean(axis=0)
+    forward = np.asarray(camera.target, float) - np.asarray(camera.eye, float)
+    right = np.cross(forward, [0.0, 1.0, 0.0])
+    right /= np.linalg.norm(right)
+    up = np.array([0.0, 1.0, 0.0])
+    # Frame the box's projection on the plane, keeping the aspect of the panel.
+    u = (world - centre) @ right
+    v = (world - centre) @ up
+    half_u, half_v = np.abs(u).max(), np.abs(v).max()
+    scale = max(half_u / width, half_v / height) * 2.0 * 1.05
+    xs = (np.arange(width) + 0.5 - width / 2) * scale
+    ys = (height / 2 - np.arange(height) - 0.5) * scale
+    gu, gv = np.meshgrid(xs, ys)
+    points = centre + gu.reshape(-1, 1) * right + gv.reshape(-1, 1) * up
+    uvw = transform_points(obj.world_to_volume(), points)
+    inside = np.all((uvw >= 0) & (uvw <= 1), axis=1)
+    dsa = evaluate.sample_trilinear(volume.data, uvw[inside])
+    w = np.clip(dsa[:, 3], 0, 1)
+    rot = obj.model[:3, :3] / np.cbrt(np.linalg.det(obj.model[:3, :3]))
+    direction = dsa[:, :3] @ rot.T / np.maximum(w, 1e-6)[:, None]
+    tint = np.clip(0.5 + 0.5 * direction, 0, 1)
+    rgb = (1.0 - w)[:, None] * 1.0 + w[:, None] * tint * 0.55
+    out = np.empty((width * height, 3), np.uint8)
+    out[:] = background
+    out[inside] = np.rint(np.clip(rgb, 0, 1) ** (1 / 2.2) * 255)
+    image = out.reshape(height, width, 3)
+    # The mesh's cut by the plane, as line segments (ImageDraw draws them).
+    tri = transform_points(obj.model, obj.mesh.triangles.reshape(-1, 3)).reshape(-1, 3, 3)
+    segments = _plane_cut(tri, centre, np.cross(right, up))
+    if len(segments):
+        img = Image.fromarray(image)
+        draw = ImageDraw.Draw(img)
+        px = np.stack([((segments - centre) @ right) / scale + width / 2,
+                       height / 2 - ((segments - centre) @ up) / scale], axis=-1)
+        for a, b in px:
+            draw.line([tuple(a), tuple(b)], fill=(20, 20, 20), width=1)
+        image = np.asarray(img)
+    return image
+
+
+def _plane_cut(tri: np.ndarray, origin: np.ndarray, normal: np.ndarray) -> np.ndarray:
+    """Segments (K, 2, 3) where triangles (F, 3, 3) cross the plane through ``origin``."""
+    d = (tri - origin) @ normal
+    crosses = (d.min(axis=1) < 0) & (d.max(axis=1) > 0)
+    tri, d = tri[crosses], d[crosses]
+    segs = []
+    for a, b in ((0, 1), (1, 2), (2, 0)):
+        da, db = d[:, a], d[:, b]
+        hit = (da < 0) != (db < 0)
+        t = np.where(hit, da / np.where(hit, da - db, 1.0), 0.0)
+        segs.append((tri[:, a] + t[:, None] * (tri[:, b] - tri[:, a]), hit))
+    pts, hits = zip(*segs)
+    pts, hits = np.stack(pts, axis=1), np.stack(hits, axis=1)        # (K, 3, 3), (K, 3)
+    order = np.argsort(~hits, axis=1, kind="stable")[:, :2]          # the two crossed edges
+    return np.take_along_axis(pts, order[:, :, None], axis=1)
+
+
+def figure(mesh: Mesh, volume: AOVolume, renderer: Renderer, view: View = View(),
+           form_factor: str = "exact", labels: bool = True) -> tuple[Image.Image, str]:
+    """The five panels side by side, each ``renderer.size``; returns the image and the up axis."""
+    scene, up = standard_scene(mesh, volume, view)
+    obj = scene.objects[0]
+    model_only = Scene(scene.objects, scene.camera, scene.lights, ground=None, background=scene.background)
+    panels = [
+        to_uint8(renderer.render(model_only, ao=False)),
+        field_slice(obj, scene.camera, renderer.size),
+        to_uint8(renderer.render(scene, output="ao", form_factor=form_factor)),
+        to_uint8(renderer.render(scene, ao=False)),
+        to_uint8(renderer.render(scene, ao=True, form_factor=form_factor)),
+    ]
+    width, height = renderer.size
+    gap = max(2, width // 80)
+    canvas = Image.new("RGB", (len(panels) * width + (len(panels) - 1) * gap, height), (255, 255, 255))
+    for i, panel in enumerate(panels):
+        canvas.paste(Image.fromarray(panel), (i * (width + gap), 0))
+    if labels:
+        draw = ImageDraw.Draw(canvas)
+        font = ImageFont.load_default(size=max(10, height // 18))
+        for i, text in enumerate(PANELS):
+            draw.text((i * (width + gap) + 6, 4), text, fill=(40, 40, 40), font=font)
+    return canvas, up
