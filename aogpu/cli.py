@@ -1,4 +1,4 @@
-"""The ``aogpu`` command: bake, info, demo.
+"""The ``aogpu`` command: bake, info, demo, render.
 
 Every failure prints one line on stderr and exits with code 2; outputs are written to a
 temporary file and renamed, so a failure never leaves a partial file.
@@ -10,6 +10,8 @@ import argparse
 import sys
 from pathlib import Path
 from typing import Optional, Sequence
+
+import numpy as np
 
 from .errors import AogpuError, GridError, OutputError
 
@@ -30,6 +32,17 @@ def _resolution(text: str):
     if len(values) == 3:
         return tuple(values)
     raise argparse.ArgumentTypeError(f"resolution must be N or NX,NY,NZ, got {text!r}")
+
+
+def _image_size(text: str) -> tuple[int, int]:
+    parts = text.lower().split("x")
+    try:
+        width, height = (int(p) for p in parts)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"size must be WIDTHxHEIGHT in pixels, e.g. 320x240, got {text!r}") from None
+    if not (16 <= width <= 8192 and 16 <= height <= 8192):
+        raise argparse.ArgumentTypeError(f"size must be within 16..8192 pixels per side, got {text!r}")
+    return width, height
 
 
 def _format_timings(timings: dict) -> str:
@@ -85,23 +98,92 @@ def cmd_info(args: argparse.Namespace) -> int:
     return 0
 
 
+def _write_figure(mesh, volume, ctx, args, out: Path) -> tuple[str, float]:
+    """Render the paper's figure for ``mesh``/``volume`` into ``out``; returns (up, seconds)."""
+    import time
+
+    from .render.figure import View, figure
+    from .render.renderer import Renderer
+
+    view = View(azimuth=args.azimuth, elevation=args.elevation, distance=args.distance,
+                fov_y=args.fov, up=args.up)
+    start = time.perf_counter()
+    with Renderer(args.size, ctx) as renderer:
+        image, up = figure(mesh, volume, renderer, view, form_factor=args.form_factor,
+                           labels=not args.no_labels)
+    seconds = time.perf_counter() - start
+    _save_png(image, out)
+    return up, seconds
+
+
 def cmd_demo(args: argparse.Namespace) -> int:
     from .bake import bake
     from .gl.context import Context
+    from .mesh import load_mesh
     from .models import demo_model
     from .render.slices import slice_montage
+
+    out = Path(args.out)
+    for path in (out, Path(args.slices) if args.slices else None):
+        if path is not None and path.suffix.lower() != ".png":
+            raise OutputError(f"output {path} must end in .png")
+    ctx = Context(args.backend)
+    model = load_mesh(demo_model())
+    volume = bake(model, args.resolution, context=ctx)
+    up, seconds = _write_figure(model, volume, ctx, args, out)
+    if args.slices:
+        _save_png(slice_montage(volume, axis="y"), Path(args.slices))
+    nx, ny, nz = volume.resolution
+    print(f"demo model: {len(model.faces)} faces, {nx}x{ny}x{nz} | {_format_timings(volume.timings)} "
+          f"| figure {seconds * 1e3:.0f} ms | {ctx.renderer} -> {out}"
+          + (f", {args.slices}" if args.slices else ""))
+    return 0
+
+
+def cmd_render(args: argparse.Namespace) -> int:
+    from .bake import bake
+    from .gl.context import Context
+    from .mesh import load_mesh
+    from .volume import load
 
     out = Path(args.out)
     if out.suffix.lower() != ".png":
         raise OutputError(f"output {out} must end in .png")
     ctx = Context(args.backend)
-    model = demo_model()
-    volume = bake(model, args.resolution, context=ctx)
-    _save_png(slice_montage(volume, axis="y"), out)
+    mesh = load_mesh(args.mesh)
+    if args.volume:
+        volume = load(args.volume)
+        lo, hi = mesh.bounds
+        if np.any(lo < volume.bounds[0]) or np.any(hi > volume.bounds[1]):
+            raise GridError(f"volume {args.volume} does not enclose {args.mesh} (bounds "
+                            f"{volume.bounds.tolist()}); bake it from this mesh")
+        baked = f"volume {Path(args.volume).name}"
+    else:
+        volume = bake(mesh, args.resolution, two_sided=args.two_sided, context=ctx)
+        baked = f"bake {volume.timings['total'] * 1e3:.1f} ms"
+    up, seconds = _write_figure(mesh, volume, ctx, args, out)
     nx, ny, nz = volume.resolution
-    print(f"demo model: {len(model.faces)} faces, {nx}x{ny}x{nz} | {_format_timings(volume.timings)} "
-          f"| {ctx.renderer} -> {out}")
+    print(f"{Path(args.mesh).name}: {len(mesh.faces)} faces, {nx}x{ny}x{nz}, up {up} | {baked} "
+          f"| figure {seconds * 1e3:.0f} ms | {ctx.renderer} -> {out}")
     return 0
+
+
+def _add_view_options(p: argparse.ArgumentParser) -> None:
+    from .render.transforms import UP_AXES
+
+    p.add_argument("--size", type=_image_size, default=(320, 240), metavar="WxH",
+                   help="size of each of the five panels in pixels (default 320x240)")
+    p.add_argument("--up", choices=("auto",) + UP_AXES, default="auto",
+                   help="mesh axis that points up; auto picks the base the mesh stands on "
+                        "(plant2: z, fandisk: -z, teapot/bunny/spot: y)")
+    p.add_argument("--azimuth", type=float, default=35.0, help="camera azimuth about up, degrees (default 35)")
+    p.add_argument("--elevation", type=float, default=25.0, help="camera elevation, degrees (default 25)")
+    p.add_argument("--distance", type=float, default=1.1,
+                   help="camera distance, 1 = the model's box just fits the panel (default 1.1)")
+    p.add_argument("--fov", type=float, default=30.0, help="vertical field of view, degrees (default 30)")
+    p.add_argument("--form-factor", choices=("exact", "fast"), default="exact",
+                   help="AO_FORM_FACTOR of the GLSL library (default exact)")
+    p.add_argument("--no-labels", action="store_true", help="leave the panel titles out")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -122,10 +204,22 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("info", help="print the GL backend, renderer and limits")
     p.set_defaults(func=cmd_info)
 
-    p = sub.add_parser("demo", help="bake the built-in model and write a PNG of its volume")
+    p = sub.add_parser("demo", help="bake the built-in model and write its figure (see render)")
     p.add_argument("-r", "--resolution", type=_resolution, default=32)
     p.add_argument("-o", "--out", default="aogpu-demo.png", help="output PNG (default aogpu-demo.png)")
+    p.add_argument("--slices", default=None, metavar="PNG", help="also write a montage of the volume's slices")
+    _add_view_options(p)
     p.set_defaults(func=cmd_demo)
+
+    p = sub.add_parser("render", help="bake a mesh and write the figure: model, field slice, AO "
+                                      "term, scene without and with AO")
+    p.add_argument("mesh", help="mesh file (OBJ, PLY, STL, OFF, GLB/glTF)")
+    p.add_argument("-o", "--out", required=True, help="output PNG")
+    p.add_argument("-r", "--resolution", type=_resolution, default=32, help="N or NX,NY,NZ (default 32)")
+    p.add_argument("--two-sided", action="store_true", help="bake with back faces seeded too")
+    p.add_argument("--volume", default=None, metavar="NPZ", help="use a volume saved by aogpu bake instead of baking")
+    _add_view_options(p)
+    p.set_defaults(func=cmd_render)
     return parser
 
 

@@ -18,22 +18,23 @@ from .renderer import Renderer, to_uint8
 from .scene import Camera, Ground, Scene, SceneObject, placement
 from .transforms import UP_AXES, transform_points
 
-PANELS = ("model", "occlusion field (slice)", "AO term", "without AO", "with AO")
+PANELS = ("model", "occlusion field W (slice)", "AO term", "without AO", "with AO")
 
 
 @dataclass
 class View:
     """How the standard scene is framed. Angles in degrees; ``distance`` scales the distance
-    that just fits the model's bounding sphere; ``up`` is a mesh axis or ``auto``."""
+    at which the model's box just fits the panel; ``up`` is a mesh axis or ``auto``."""
 
     azimuth: float = 35.0
     elevation: float = 25.0
-    distance: float = 0.9
+    distance: float = 1.1
     fov_y: float = 30.0
     up: str = "auto"
 
 
-def standard_scene(mesh: Mesh, volume: Optional[AOVolume], view: View = View()) -> tuple[Scene, str]:
+def standard_scene(mesh: Mesh, volume: Optional[AOVolume], view: View = View(),
+                   aspect: float = 4.0 / 3.0) -> tuple[Scene, str]:
     """One object standing on a ground plane, lit and framed by ``view``; returns the scene
     and the up axis used (``auto`` resolved by :func:`aogpu.render.geometry.choose_up`)."""
     up = choose_up(mesh) if view.up == "auto" else view.up
@@ -43,17 +44,32 @@ def standard_scene(mesh: Mesh, volume: Optional[AOVolume], view: View = View()) 
     lo, hi = obj.world_bounds()
     radius = float(np.linalg.norm(hi - lo) / 2)
     centre = (lo + hi) / 2
-    camera = Camera.orbit(centre, radius, view.azimuth, view.elevation, view.distance, view.fov_y)
+    camera = Camera.framing(np.stack([lo, hi]), aspect, view.azimuth, view.elevation, view.distance,
+                            view.fov_y)
     camera.far = camera.far + 60.0 * radius
     ground = Ground(height=0.0, half_size=40.0 * radius, center=(centre[0], centre[2]))
     return Scene([obj], camera, ground=ground), up
 
 
+#: Colour ramp of the field slice: W = 0 (white) to W >= FIELD_RAMP_TOP (dark blue).
+_RAMP = np.array([[1.00, 1.00, 1.00], [0.80, 0.88, 0.96], [0.45, 0.62, 0.85], [0.15, 0.30, 0.62],
+                  [0.05, 0.08, 0.30]])
+FIELD_RAMP_TOP = 0.5
+
+
+def _ramp(w: np.ndarray) -> np.ndarray:
+    t = np.clip(w / FIELD_RAMP_TOP, 0.0, 1.0) * (len(_RAMP) - 1)
+    i = np.minimum(t.astype(int), len(_RAMP) - 2)
+    f = (t - i)[:, None]
+    return _RAMP[i] * (1 - f) + _RAMP[i + 1] * f
+
+
 def field_slice(obj: SceneObject, camera: Camera, size: tuple[int, int],
-                background=(255, 255, 255)) -> np.ndarray:
+                background=(255, 255, 255), arrow_spacing: int = 0) -> np.ndarray:
     """(H, W, 3) uint8 picture of the occlusion field on the vertical plane through the
-    volume's centre that faces ``camera``: brightness 1 - W, tinted by the direction toward
-    the occluders (world xyz * 0.5 + 0.5), the mesh's cut drawn in black."""
+    volume's centre that faces ``camera``: W as a white-to-blue ramp (dark blue at W >= 0.5),
+    short red strokes pointing toward the occluders (length by directionality), the volume's
+    box in grey and the mesh's cut in black."""
     volume = obj.volume
     if volume is None:
         raise SceneError("the object has no volume to slice")
@@ -69,8 +85,7 @@ def field_slice(obj: SceneObject, camera: Camera, size: tuple[int, int],
     # Frame the box's projection on the plane, keeping the aspect of the panel.
     u = (world - centre) @ right
     v = (world - centre) @ up
-    half_u, half_v = np.abs(u).max(), np.abs(v).max()
-    scale = max(half_u / width, half_v / height) * 2.0 * 1.05
+    scale = max(np.abs(u).max() / width, np.abs(v).max() / height) * 2.0 * 1.08
     xs = (np.arange(width) + 0.5 - width / 2) * scale
     ys = (height / 2 - np.arange(height) - 0.5) * scale
     gu, gv = np.meshgrid(xs, ys)
@@ -78,27 +93,42 @@ def field_slice(obj: SceneObject, camera: Camera, size: tuple[int, int],
     uvw = transform_points(obj.world_to_volume(), points)
     inside = np.all((uvw >= 0) & (uvw <= 1), axis=1)
     dsa = evaluate.sample_trilinear(volume.data, uvw[inside])
-    w = np.clip(dsa[:, 3], 0, 1)
-    rot = obj.model[:3, :3] / np.cbrt(np.linalg.det(obj.model[:3, :3]))
-    direction = dsa[:, :3] @ rot.T / np.maximum(w, 1e-6)[:, None]
-    tint = np.clip(0.5 + 0.5 * direction, 0, 1)
-    rgb = (1.0 - w)[:, None] * 1.0 + w[:, None] * tint * 0.55
     out = np.empty((width * height, 3), np.uint8)
     out[:] = background
-    out[inside] = np.rint(np.clip(rgb, 0, 1) ** (1 / 2.2) * 255)
-    image = out.reshape(height, width, 3)
-    # The mesh's cut by the plane, as line segments (ImageDraw draws them).
+    out[inside] = np.rint(_ramp(dsa[:, 3]) * 255)
+    img = Image.fromarray(out.reshape(height, width, 3))
+    draw = ImageDraw.Draw(img)
+
+    def to_px(p: np.ndarray) -> np.ndarray:
+        return np.stack([((p - centre) @ right) / scale + width / 2,
+                         height / 2 - ((p - centre) @ up) / scale], axis=-1)
+
+    # Where the slice plane leaves the box (the volume's extent on this plane).
+    mask = inside.reshape(height, width)
+    edge = mask & ~(np.roll(mask, 1, 0) & np.roll(mask, -1, 0) & np.roll(mask, 1, 1) & np.roll(mask, -1, 1))
+    arr = np.asarray(img).copy()
+    arr[edge] = (150, 150, 150)
+    img = Image.fromarray(arr)
+    draw = ImageDraw.Draw(img)
+    # Direction strokes on a grid, in the plane: from each sample toward the occluders.
+    spacing = arrow_spacing or max(8, width // 20)
+    rot = obj.model[:3, :3] / np.cbrt(np.linalg.det(obj.model[:3, :3]))
+    for py in range(spacing // 2, height, spacing):
+        for px in range(spacing // 2, width, spacing):
+            k = py * width + px
+            if not inside[k]:
+                continue
+            d = evaluate.sample_trilinear(volume.data, uvw[k:k + 1])[0]
+            if d[3] < 0.02:
+                continue
+            direction = rot @ d[:3] / d[3]                       # |.| = directionality <= 1
+            tip = np.array([direction @ right, -(direction @ up)]) * spacing * 0.45
+            draw.line([(px, py), (px + tip[0], py + tip[1])], fill=(200, 40, 30), width=1)
+    # The mesh's cut by the plane.
     tri = transform_points(obj.model, obj.mesh.triangles.reshape(-1, 3)).reshape(-1, 3, 3)
-    segments = _plane_cut(tri, centre, np.cross(right, up))
-    if len(segments):
-        img = Image.fromarray(image)
-        draw = ImageDraw.Draw(img)
-        px = np.stack([((segments - centre) @ right) / scale + width / 2,
-                       height / 2 - ((segments - centre) @ up) / scale], axis=-1)
-        for a, b in px:
-            draw.line([tuple(a), tuple(b)], fill=(20, 20, 20), width=1)
-        image = np.asarray(img)
-    return image
+    for a, b in to_px(_plane_cut(tri, centre, np.cross(right, up))):
+        draw.line([tuple(a), tuple(b)], fill=(0, 0, 0), width=1)
+    return np.asarray(img)
 
 
 def _plane_cut(tri: np.ndarray, origin: np.ndarray, normal: np.ndarray) -> np.ndarray:
@@ -121,7 +151,7 @@ def _plane_cut(tri: np.ndarray, origin: np.ndarray, normal: np.ndarray) -> np.nd
 def figure(mesh: Mesh, volume: AOVolume, renderer: Renderer, view: View = View(),
            form_factor: str = "exact", labels: bool = True) -> tuple[Image.Image, str]:
     """The five panels side by side, each ``renderer.size``; returns the image and the up axis."""
-    scene, up = standard_scene(mesh, volume, view)
+    scene, up = standard_scene(mesh, volume, view, renderer.size[0] / renderer.size[1])
     obj = scene.objects[0]
     model_only = Scene(scene.objects, scene.camera, scene.lights, ground=None, background=scene.background)
     panels = [

@@ -63,6 +63,24 @@ class Camera:
         return cls(eye=target + d * direction, target=target, fov_y=fov_y,
                    near=max(d - 4.0 * radius, d * 1e-3), far=d + 8.0 * radius)
 
+    @classmethod
+    def framing(cls, bounds: np.ndarray, aspect: float, azimuth: float = 35.0, elevation: float = 25.0,
+                distance: float = 1.0, fov_y: float = 30.0) -> "Camera":
+        """Like :meth:`orbit`, aimed at the box ``bounds`` (2, 3) from just far enough that
+        all its corners fit an image of ``aspect`` (width / height), times ``distance``."""
+        bounds = np.asarray(bounds, dtype=np.float64)
+        centre = bounds.mean(axis=0)
+        radius = float(np.linalg.norm(bounds[1] - bounds[0]) / 2) or 1.0
+        probe = cls.orbit(centre, radius, azimuth, elevation, 1.0, fov_y)
+        view = probe.view()
+        corners = np.array([[x, y, z] for x in bounds[:, 0] for y in bounds[:, 1] for z in bounds[:, 2]])
+        rel = (corners - centre) @ view[:3, :3].T                 # camera axes: right, up, back
+        tan_y = math.tan(math.radians(fov_y) / 2.0)
+        needed = np.maximum(np.abs(rel[:, 0]) / (tan_y * aspect), np.abs(rel[:, 1]) / tan_y) + rel[:, 2]
+        d = float(needed.max()) * distance
+        scale = d * math.sin(math.radians(fov_y) / 2.0) / radius   # orbit's distance factor
+        return cls.orbit(centre, radius, azimuth, elevation, scale, fov_y)
+
 
 @dataclass
 class Lights:
