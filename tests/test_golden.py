@@ -84,7 +84,7 @@ def test_golden_plant2_ao_term(ctx, renderer):
 
 
 def test_golden_fandisk(ctx, renderer):
-    scene = single(ctx, load_mesh(mesh_path("fandisk")), View(azimuth=210.0, elevation=35.0))
+    scene = single(ctx, load_mesh(mesh_path("fandisk")), View(azimuth=20.0, elevation=30.0))
     compare("fandisk", to_uint8(renderer.render(scene)))
 
 
@@ -97,7 +97,7 @@ def test_golden_two_moving_objects(ctx, renderer):
     # Two volumes over one ground, one object turned, scaled and moved after its bake.
     teapot = load_mesh(mesh_path("teapot"))
     spot = load_mesh(mesh_path("spot"))
-    scene = single(ctx, teapot, View(distance=1.7, elevation=30.0))
+    scene = single(ctx, teapot, View(distance=1.35, elevation=30.0))
     spot_volume = bake(spot, 32, context=ctx)
     model = translation((3.2, 0.0, 1.2)) @ rotation((0, 1, 0), -120.0) @ scaling(2.2) @ placement(spot, "y")
     scene.objects.append(SceneObject(spot, spot_volume, model, albedo=(0.6, 0.66, 0.78)))
