@@ -178,8 +178,8 @@ def _add_view_options(p: argparse.ArgumentParser) -> None:
                         "(plant2: z, fandisk: -z, teapot/bunny/spot: y)")
     p.add_argument("--azimuth", type=float, default=35.0, help="camera azimuth about up, degrees (default 35)")
     p.add_argument("--elevation", type=float, default=25.0, help="camera elevation, degrees (default 25)")
-    p.add_argument("--distance", type=float, default=1.1,
-                   help="camera distance, 1 = the model's box just fits the panel (default 1.1)")
+    p.add_argument("--distance", type=float, default=1.0,
+                   help="camera distance, 1 = the model's box just fits the panel (default 1.0)")
     p.add_argument("--fov", type=float, default=30.0, help="vertical field of view, degrees (default 30)")
     p.add_argument("--form-factor", choices=("exact", "fast"), default="exact",
                    help="AO_FORM_FACTOR of the GLSL library (default exact)")

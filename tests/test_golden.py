@@ -67,7 +67,11 @@ def renderer(ctx):
         yield r
 
 
-def single(ctx, mesh, view=View()):
+# Every view is spelled out, so changing the CLI's defaults does not move the references.
+FIGURE_VIEW = View(azimuth=35.0, elevation=25.0, distance=1.1, fov_y=30.0, up="auto")
+
+
+def single(ctx, mesh, view=FIGURE_VIEW):
     volume = bake(mesh, 32, context=ctx)
     scene, _ = standard_scene(mesh, volume, view, SIZE[0] / SIZE[1])
     return scene
@@ -84,7 +88,7 @@ def test_golden_plant2_ao_term(ctx, renderer):
 
 
 def test_golden_fandisk(ctx, renderer):
-    scene = single(ctx, load_mesh(mesh_path("fandisk")), View(azimuth=20.0, elevation=30.0))
+    scene = single(ctx, load_mesh(mesh_path("fandisk")), View(azimuth=20.0, elevation=30.0, distance=1.1))
     compare("fandisk", to_uint8(renderer.render(scene)))
 
 
@@ -97,7 +101,7 @@ def test_golden_two_moving_objects(ctx, renderer):
     # Two volumes over one ground, one object turned, scaled and moved after its bake.
     teapot = load_mesh(mesh_path("teapot"))
     spot = load_mesh(mesh_path("spot"))
-    scene = single(ctx, teapot, View(distance=1.35, elevation=30.0))
+    scene = single(ctx, teapot, View(azimuth=35.0, elevation=30.0, distance=1.35))
     spot_volume = bake(spot, 32, context=ctx)
     model = translation((3.2, 0.0, 1.2)) @ rotation((0, 1, 0), -120.0) @ scaling(2.2) @ placement(spot, "y")
     scene.objects.append(SceneObject(spot, spot_volume, model, albedo=(0.6, 0.66, 0.78)))

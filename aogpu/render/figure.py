@@ -28,7 +28,7 @@ class View:
 
     azimuth: float = 35.0
     elevation: float = 25.0
-    distance: float = 1.1
+    distance: float = 1.0
     fov_y: float = 30.0
     up: str = "auto"
 
@@ -85,7 +85,7 @@ def field_slice(obj: SceneObject, camera: Camera, size: tuple[int, int],
     # Frame the box's projection on the plane, keeping the aspect of the panel.
     u = (world - centre) @ right
     v = (world - centre) @ up
-    scale = max(np.abs(u).max() / width, np.abs(v).max() / height) * 2.0 * 1.08
+    scale = max(np.abs(u).max() / width, np.abs(v).max() / height) * 2.0 * 1.15
     xs = (np.arange(width) + 0.5 - width / 2) * scale
     ys = (height / 2 - np.arange(height) - 0.5) * scale
     gu, gv = np.meshgrid(xs, ys)
