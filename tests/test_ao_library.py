@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from aogpu import evaluate
-from aogpu.gl.shaders import read_source
+from aogpu.gl.shaders import read_source, shader_root
 from aogpu.gpu_evaluate import (cap_form_factor_gpu, directed_occlusion_gpu, object_normals_gpu,
                                 volume_occlusion_gpu, volume_occlusion_world_gpu)
 from aogpu.render.transforms import rotation, scaling, translation
@@ -225,3 +225,14 @@ def test_world_entry_gpu_matches_numpy(ctx, rng, form_factor, fade, offset):
     np.testing.assert_allclose(got[clear], want[clear], atol=TOL)
     assert np.all(got[margin < -1e-5] == 0.0)
     assert got.min() >= 0.0 and got.max() <= 1.0
+
+
+def test_readme_snippet_compiles(ctx):
+    # The README's engine example must stay valid GLSL against the library.
+    readme = (shader_root().parent / "README.md").read_text()
+    block = re.search(r"```glsl\n(#version 330 core\n.*?)```", readme, re.DOTALL)
+    assert block, "README lost its GLSL 3.30 example"
+    frag = block.group(1).replace('#include "lib/ao_volume.glsl"', read_source("lib/ao_volume.glsl"))
+    vert = ("#version 330 core\nin vec3 p;\nout vec3 v_worldPos;\nout vec3 v_worldNormal;\n"
+            "void main() { v_worldPos = p; v_worldNormal = p; gl_Position = vec4(p, 1.0); }\n")
+    ctx.gl.program(vertex_shader=vert, fragment_shader=frag).release()
