@@ -5,7 +5,7 @@
 Draws the standard scene (ground, one mesh, key + ambient light) into the offscreen
 framebuffer, finished with glFinish, readback excluded. Rows: the figure's camera and a
 close-up where the volume covers most of the screen. Prints medians over ``--runs`` draws
-after one warm-up, and the ratio to the plain pass.
+after a warm-up, taken round-robin over the passes, and the ratio to the plain pass.
 """
 
 from __future__ import annotations
@@ -58,11 +58,17 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         for label, view in (("figure", View()), ("close-up", View(distance=0.45, elevation=35.0))):
             scene, _ = standard_scene(mesh, volume, view, width / height)
             cover = _coverage(renderer, scene)
-            plain = statistics.median(renderer.time_draw(scene, runs=args.runs, ao=False))
-            rows = [("plain", plain)]
-            for ff in ("exact", "fast"):
-                rows.append((f"AO {ff}", statistics.median(
-                    renderer.time_draw(scene, runs=args.runs, ao=True, form_factor=ff))))
+            # Round-robin over the passes, so load from other processes hits all of them alike.
+            passes = {"plain": dict(ao=False), "AO exact": dict(ao=True, form_factor="exact"),
+                      "AO fast": dict(ao=True, form_factor="fast")}
+            times: dict = {name: [] for name in passes}
+            for name, kwargs in passes.items():
+                renderer.time_draw(scene, runs=1, **kwargs)              # compile and warm up
+            for _ in range(args.runs):
+                for name, kwargs in passes.items():
+                    times[name] += renderer.time_draw(scene, runs=1, **kwargs)[-1:]
+            rows = [(name, statistics.median(t)) for name, t in times.items()]
+            plain = rows[0][1]
             for name, seconds in rows:
                 print(f"{label:<10} {cover:>9.0%} {name:<12} {seconds * 1e3:>8.2f} {seconds / plain:>8.2f}")
     return 0
