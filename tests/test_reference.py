@@ -188,5 +188,7 @@ def test_points_outside_the_volume_get_zero():
     data[..., 3] = 0.5
     bounds = np.array([[0, 0, 0], [1, 1, 1.0]])
     pts = np.array([[0.5, 0.5, 0.5], [1.01, 0.5, 0.5], [-1, -1, -1]])
-    out = evaluate.volume_occlusion(data, bounds, pts, np.tile([0, 0, 1.0], (3, 1)))
+    normals = np.tile([0, 0, 1.0], (3, 1))
+    out = evaluate.volume_occlusion(data, bounds, pts, normals, border_fade_texels=0.0, normal_offset_texels=0.0)
     np.testing.assert_allclose(out, [0.5, 0.0, 0.0])
+    np.testing.assert_array_equal(evaluate.volume_occlusion(data, bounds, pts, normals)[1:], 0.0)

@@ -1,1 +1,1 @@
-"""Benchmark commands. Each prints a table; nothing here is asserted by tests."""
+"""Benchmark commands: each prints a table (median of several runs, GL_RENDERER named)."""
