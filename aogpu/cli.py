@@ -203,6 +203,38 @@ def _add_view_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--no-labels", action="store_true", help="leave the panel titles out")
 
 
+def _bench_meshes(given: Sequence[str], quick: bool) -> list[Path]:
+    from .bench.speed import default_meshes, quick_meshes
+
+    if given:
+        paths = [Path(m) for m in given]
+    else:
+        shared = Path("..") / "shared" / "meshes"
+        if not shared.is_dir():
+            raise OutputError("no meshes given and ../shared/meshes not found; pass mesh files")
+        paths = quick_meshes(shared) if quick else default_meshes(shared)
+    for p in paths:
+        if not p.is_file():
+            raise OutputError(f"benchmark mesh not found: {p}")
+    return paths
+
+
+def cmd_bench_speed(args: argparse.Namespace) -> int:
+    from .atomic import atomic_path
+    from .bench.speed import run
+
+    meshes = _bench_meshes(args.meshes, args.quick)
+    resolutions = args.resolutions or ([16, 32] if args.quick else [16, 32, 64, 128])
+    repeats = args.repeats or (3 if args.quick else 20)
+    text = run(meshes, resolutions, repeats, scaling_mesh=meshes[-1], subdivisions=0 if args.quick else 2,
+               backend=args.backend, progress=not args.no_progress)
+    print(text)
+    if args.out:
+        with atomic_path(args.out) as tmp:
+            tmp.write_text(text + "\n")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _OneLineParser(prog="aogpu", description="Bake directional ambient-occlusion volumes on the GPU.")
     parser.add_argument("--backend", choices=["egl", "osmesa"], default=None,
@@ -235,6 +267,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("-r", "--resolutions", type=int, nargs="+", default=[32, 64])
     p.add_argument("-n", "--repeats", type=int, default=20)
     p.set_defaults(func=cmd_bench_stages)
+    p = bench_sub.add_parser("speed", help="stages, dispatch strategies, scaling, skips and cold start")
+    p.add_argument("meshes", nargs="*", help="mesh files (default: ../shared/meshes)")
+    p.add_argument("--quick", action="store_true", help="small smoke run (under a minute)")
+    p.add_argument("-r", "--resolutions", type=int, nargs="+", default=None)
+    p.add_argument("-n", "--repeats", type=int, default=None, help="runs per row (default 20, quick 3)")
+    p.add_argument("-o", "--out", default=None, help="also write the tables to this Markdown file")
+    p.add_argument("--no-progress", action="store_true")
+    p.set_defaults(func=cmd_bench_speed)
 
     p = sub.add_parser("render", help="bake a mesh and write the figure: model, field slice, AO "
                                       "term, scene without and with AO")

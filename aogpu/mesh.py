@@ -33,6 +33,7 @@ class Mesh:
     name: str = "mesh"
     dropped_faces: int = 0
     normals: np.ndarray | None = field(default=None, repr=False, compare=False)
+    box: np.ndarray | None = field(default=None, repr=False, compare=False)
     _digest: list = field(default_factory=list, repr=False, compare=False)
 
     @property
@@ -43,6 +44,8 @@ class Mesh:
     @property
     def bounds(self) -> np.ndarray:
         """Tight box of the vertices used by faces, (2, 3) float64."""
+        if self.box is not None:
+            return self.box.copy()
         used = self.vertices[np.unique(self.faces)]
         return np.stack([used.min(axis=0), used.max(axis=0)])
 
@@ -170,7 +173,10 @@ def _validate(vertices: Any, faces: Any, name: str) -> Mesh:
     if not keep.any():
         raise MeshError(f"{name}: all {len(f)} triangles have zero area; nothing can occlude")
     normals = cross[keep] / area2[keep, None]
-    return Mesh(vertices=v, faces=f[keep], name=name, dropped_faces=int((~keep).sum()), normals=normals)
+    faces = f[keep]
+    kept = v[np.unique(faces)]
+    box = np.stack([kept.min(axis=0), kept.max(axis=0)])
+    return Mesh(vertices=v, faces=faces, name=name, dropped_faces=int((~keep).sum()), normals=normals, box=box)
 
 
 def triangle_cross(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:

@@ -112,9 +112,11 @@ def occupied_box(grid: Grid, mesh: Mesh) -> np.ndarray:
     Uses the closed-touch rule of the voxeliser on the same float32 grid coordinates, so it
     is a superset of the covered cells. ``lo > hi`` on some axis when the mesh misses the grid.
     """
-    used = grid_vertices(grid, mesh)[np.unique(mesh.faces)]
-    lo = np.maximum(np.ceil(used.min(axis=0)) - 1, 0).astype(np.int64)
-    hi = np.minimum(np.floor(used.max(axis=0)), np.array(grid.resolution) - 1).astype(np.int64)
+    # Rounding to float32 is monotone, so the grid coordinates of the box corners are the
+    # extremes of the vertices' float32 grid coordinates.
+    corners = grid.to_grid(mesh.bounds).astype(np.float32)
+    lo = np.maximum(np.ceil(corners[0]) - 1, 0).astype(np.int64)
+    hi = np.minimum(np.floor(corners[1]), np.array(grid.resolution) - 1).astype(np.int64)
     if np.any(lo > hi):
         return np.array([[0, 0, 0], [-1, -1, -1]])
     return np.stack([lo, hi])

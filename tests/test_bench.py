@@ -1,0 +1,37 @@
+"""Benchmark commands run end to end (smoke tests: tables printed, nothing timed is asserted)."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+from conftest import mesh_path
+
+
+def run(*args):
+    return subprocess.run([sys.executable, "-m", "aogpu.cli", *map(str, args)], capture_output=True, text=True,
+                          timeout=600)
+
+
+def test_bench_speed_quick(tmp_path):
+    out = tmp_path / "speed.md"
+    r = run("bench", "speed", mesh_path("spot"), mesh_path("plant2"), "--quick", "--no-progress", "-n", "1",
+            "-o", out, "-r", "8", "16")
+    assert r.returncode == 0, r.stderr
+    text = out.read_text()
+    assert text.strip() == r.stdout.strip()
+    for heading in ("GL_RENDERER:", "### Stages", "### Sweep layouts", "native C", "### Voxelisation methods",
+                    "### Skips", "cold start (no Mesa shader cache)"):
+        assert heading in text, heading
+    assert "| plant2 | 3496 | 16³ |" in text
+
+
+def test_bench_stages(tmp_path):
+    r = run("bench", "stages", mesh_path("spot"), "-r", "8", "-n", "2")
+    assert r.returncode == 0, r.stderr
+    assert "| spot | 5856 | 8³ |" in r.stdout and "first compilation" in r.stdout
+
+
+def test_bench_speed_missing_mesh_is_one_line(tmp_path):
+    r = run("bench", "speed", tmp_path / "nope.obj")
+    assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1 and "not found" in r.stderr
