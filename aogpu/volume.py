@@ -62,16 +62,11 @@ class AOVolume:
     # -- files -----------------------------------------------------------------------------
     def save(self, path: os.PathLike | str) -> Path:
         """Write an ``.npz`` (no pickle) atomically; returns the path."""
+        from .export.metadata import volume_metadata
+
         path = Path(path)
-        meta = {
-            "format": FORMAT_NAME,
-            "version": FORMAT_VERSION,
-            "axis_order": "zyx",
-            "bounds": self.bounds.tolist(),
-            "resolution": list(self.resolution),
-            "settings": self.settings,
-            "timings": self.timings,
-        }
+        # The metadata every export format carries (bounds, resolution, encoding, conventions...).
+        meta = volume_metadata(self, "rgba32f")
         arrays = {"data": np.ascontiguousarray(self.data, dtype=np.float32),
                   "meta": np.frombuffer(json.dumps(meta).encode("utf-8"), dtype=np.uint8)}
         if self.octants is not None:
@@ -82,8 +77,15 @@ class AOVolume:
 
 
 def load(path: os.PathLike | str) -> AOVolume:
-    """Read a volume written by :meth:`AOVolume.save`; raises :class:`VolumeFileError` otherwise."""
+    """Read a volume written by :meth:`AOVolume.save`; raises :class:`VolumeFileError` otherwise.
+
+    ``.ktx2``, ``.exr``, ``.raw`` and ``.json`` (a raw volume's sidecar) go to :func:`aogpu.export.read`.
+    """
     path = Path(path)
+    if path.suffix.lower() in (".ktx2", ".exr", ".raw", ".json"):
+        from .export import read
+
+        return read(path)
     if not path.is_file():
         raise VolumeFileError(f"volume file not found: {path}")
     try:
