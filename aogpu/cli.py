@@ -1,4 +1,4 @@
-"""The ``aogpu`` command: bake, info, demo.
+"""The ``aogpu`` command: bake, export, info, demo, bench.
 
 Every failure prints one line on stderr and exits with code 2; outputs are written to a
 temporary file and renamed, so a failure never leaves a partial file.
@@ -54,8 +54,8 @@ def cmd_bake(args: argparse.Namespace) -> int:
     from .bake import bake
     from .gl.context import Context
 
-    if args.out is not None and Path(args.out).suffix.lower() != ".npz":
-        raise OutputError(f"output {args.out} must end in .npz")
+    if args.out is not None:
+        _check_volume_output(Path(args.out), args.encoding)
     ctx = Context(args.backend)
     volume = bake(args.mesh, args.resolution, eps=args.eps, two_sided=args.two_sided,
                   combine=args.combine, context=ctx)
@@ -65,9 +65,37 @@ def cmd_bake(args: argparse.Namespace) -> int:
             + (f" ({dropped} zero-area dropped)" if dropped else "")
             + f", {nx}x{ny}x{nz} | {_format_timings(volume.timings)} | {ctx.renderer}")
     if args.out is not None:
-        volume.save(args.out)
+        from .export import write
+
+        write(volume, args.out, args.encoding)
         line += f" -> {args.out}"
     print(line)
+    return 0
+
+
+def _check_volume_output(out: Path, encoding: Optional[str]) -> None:
+    """Refuse a bad output name or encoding before any work is done."""
+    from .export import FORMATS
+
+    suffix = out.suffix.lower()
+    if suffix not in FORMATS:
+        raise OutputError(f"output {out} has no known volume extension; use one of {', '.join(FORMATS)}")
+    allowed = FORMATS[suffix][0]
+    if encoding is not None and encoding not in allowed:
+        raise OutputError(f"{suffix} files hold {' or '.join(allowed)}, not --encoding {encoding}")
+
+
+def cmd_export(args: argparse.Namespace) -> int:
+    from .export import FORMATS, read, write
+
+    out = Path(args.out)
+    _check_volume_output(out, args.encoding)
+    volume = read(args.volume)
+    write(volume, out, args.encoding)
+    nx, ny, nz = volume.resolution
+    encoding = args.encoding or FORMATS[out.suffix.lower()][1]
+    extra = f" + {out.with_suffix('.json').name}" if out.suffix.lower() == ".raw" else ""
+    print(f"{args.volume}: {nx}x{ny}x{nz} -> {out}{extra} ({encoding})")
     return 0
 
 
@@ -115,6 +143,11 @@ def cmd_bench_stages(args: argparse.Namespace) -> int:
     return 0
 
 
+ENCODING_CHOICES = ("rgba8", "rgba16f", "rgba32f")
+ENCODING_HELP = ("texel encoding: rgba8 (UNORM, xyz*0.5+0.5; .ktx2/.raw), rgba16f (default for .ktx2/.exr/.raw) "
+                 "or rgba32f (lossless; .npz is always rgba32f)")
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _OneLineParser(prog="aogpu", description="Bake directional ambient-occlusion volumes on the GPU.")
     parser.add_argument("--backend", choices=["egl", "osmesa"], default=None,
@@ -127,8 +160,15 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--eps", type=float, default=0.5, help="bounds growth parameter (default 0.5)")
     p.add_argument("--two-sided", action="store_true", help="seed back faces too")
     p.add_argument("--combine", default="willmott", help="sweep combine function (willmott, average, max)")
-    p.add_argument("-o", "--out", default=None, help="write the volume to OUT.npz")
+    p.add_argument("-o", "--out", default=None, help="write the volume to OUT.npz, .ktx2, .exr or .raw (+ .json)")
+    p.add_argument("--encoding", choices=ENCODING_CHOICES, default=None, help=ENCODING_HELP)
     p.set_defaults(func=cmd_bake)
+
+    p = sub.add_parser("export", help="convert a volume file to another format")
+    p.add_argument("volume", help="volume file (.npz, .ktx2, .exr, .raw or its .json)")
+    p.add_argument("-o", "--out", required=True, help="OUT.npz, .ktx2, .exr or .raw (+ .json)")
+    p.add_argument("--encoding", choices=ENCODING_CHOICES, default=None, help=ENCODING_HELP)
+    p.set_defaults(func=cmd_export)
 
     p = sub.add_parser("info", help="print the GL backend, renderer and limits")
     p.set_defaults(func=cmd_info)

@@ -130,7 +130,11 @@ def _check_loaded(path: Path, meta: dict, data: np.ndarray, octants: Optional[np
     if not np.all(np.isfinite(data)):
         raise VolumeFileError(f"{path}: data contains NaN or Inf")
     w = data[..., 3]
-    if w.min() < 0.0 or w.max() > 1.0 or np.any(np.linalg.norm(data[..., :3], axis=-1) > w * (1 + 1e-5) + 1e-6):
+    # A volume read back from an RGBA8/RGBA16F export and saved again keeps its rounding, so
+    # |xyz| may exceed W by that much (RANGE_SLACK); the shader treats it as |xyz| = W.
+    from .export.metadata import RANGE_SLACK
+
+    if w.min() < 0.0 or w.max() > 1.0 or np.any(np.linalg.norm(data[..., :3], axis=-1) > w + RANGE_SLACK):
         raise VolumeFileError(f"{path}: values outside a directed solid angle's range (W in [0,1], |xyz| <= W)")
     if octants is not None and (octants.dtype != np.float32 or octants.shape != (N_OCTANTS, nz, ny, nx)):
         raise VolumeFileError(f"{path}: octants are {octants.dtype} {octants.shape}, expected float32 {(8, nz, ny, nx)}")

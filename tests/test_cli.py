@@ -52,7 +52,7 @@ def test_demo_writes_a_png(tmp_path):
     (["bake", "{mesh}", "-r", "4,4"], "resolution must be"),
     (["bake", "{mesh}", "--eps", "0"], "eps must be > 0"),
     (["bake", "{mesh}", "--combine", "nope"], "unknown combine"),
-    (["bake", "{mesh}", "-o", "{tmp}/out.txt"], "must end in .npz"),
+    (["bake", "{mesh}", "-o", "{tmp}/out.txt"], "no known volume extension"),
     (["bake", "{mesh}", "-o", "{tmp}/missing/dir/out.npz"], "does not exist"),
     (["bake", "{junk}"], "cannot load|no triangles"),
     (["bake"], "required"),

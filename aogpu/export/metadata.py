@@ -39,6 +39,8 @@ ENCODINGS: dict[str, tuple[np.dtype, list[float], list[float]]] = {
 #: xyz component by at most 1/255 (half of its 2/255 step) and w by 0.5/255; float16 rounds
 #: by 2^-11 relative.
 _RANGE_SLACK = {"rgba8": (float(np.sqrt(3.0)) + 0.5) / 255.0 + 1e-6, "rgba16f": 2e-3, "rgba32f": 1e-5}
+#: The largest of these: what a float32 volume that was once decoded from any encoding may show.
+RANGE_SLACK = max(_RANGE_SLACK.values())
 
 CONVENTIONS: dict[str, Any] = {
     "shader": "shaders/lib/ao_volume.glsl",
@@ -161,7 +163,7 @@ def volume_from(path: Path, meta: dict[str, Any], stored: np.ndarray):
         raise VolumeFileError(f"{path}: data contains NaN or Inf")
     w = data[..., 3]
     slack = _RANGE_SLACK[encoding]
-    if w.min() < 0.0 or w.max() > 1.0 or np.any(np.linalg.norm(data[..., :3], axis=-1) > w * (1 + slack) + slack):
+    if w.min() < 0.0 or w.max() > 1.0 or np.any(np.linalg.norm(data[..., :3], axis=-1) > w + slack):
         raise VolumeFileError(f"{path}: values outside a directed solid angle's range (w in [0,1], |xyz| <= w)")
     settings, timings = meta.get("settings", {}), meta.get("timings", {})
     if not isinstance(settings, dict) or not isinstance(timings, dict):
