@@ -43,9 +43,9 @@ void main()
         return;
     }
     // The AO term scales the ambient (sky) light only; direct sunlight keeps its own shadowing.
-    vec3 sky = mix(vec3(0.30, 0.28, 0.25), vec3(0.62, 0.70, 0.85), 0.5 + 0.5 * n.y);
+    vec3 sky = mix(vec3(0.25, 0.23, 0.20), vec3(0.80, 0.88, 1.00), 0.5 + 0.5 * n.y);
     vec3 ambient = sky * visibility;
-    vec3 sun = vec3(1.0, 0.95, 0.85) * 0.55 * max(dot(n, u_sunDir), 0.0);
+    vec3 sun = vec3(1.0, 0.95, 0.85) * 0.45 * max(dot(n, u_sunDir), 0.0);
     vec3 color = u_albedo * (ambient + sun);
     fragColor = vec4(pow(color, vec3(1.0 / 2.2)), 1.0);  // linear -> display (canvas is sRGB)
 }
