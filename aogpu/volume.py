@@ -71,16 +71,11 @@ class AOVolume:
     # -- files -----------------------------------------------------------------------------
     def save(self, path: os.PathLike | str) -> Path:
         """Write an ``.npz`` (no pickle) atomically; returns the path."""
+        from .export.metadata import volume_metadata
+
         path = Path(path)
-        meta = {
-            "format": FORMAT_NAME,
-            "version": FORMAT_VERSION,
-            "axis_order": "zyx",
-            "bounds": self.bounds.tolist(),
-            "resolution": list(self.resolution),
-            "settings": self.settings,
-            "timings": self.timings,
-        }
+        # The metadata every export format carries (bounds, resolution, encoding, conventions...).
+        meta = volume_metadata(self, "rgba32f")
         arrays = {"data": np.ascontiguousarray(self.data, dtype=np.float32),
                   "meta": np.frombuffer(json.dumps(meta).encode("utf-8"), dtype=np.uint8)}
         if self.octants is not None:
@@ -91,8 +86,15 @@ class AOVolume:
 
 
 def load(path: os.PathLike | str) -> AOVolume:
-    """Read a volume written by :meth:`AOVolume.save`; raises :class:`VolumeFileError` otherwise."""
+    """Read a volume written by :meth:`AOVolume.save`; raises :class:`VolumeFileError` otherwise.
+
+    ``.ktx2``, ``.exr``, ``.raw`` and ``.json`` (a raw volume's sidecar) go to :func:`aogpu.export.read`.
+    """
     path = Path(path)
+    if path.suffix.lower() in (".ktx2", ".exr", ".raw", ".json"):
+        from .export import read
+
+        return read(path)
     if not path.is_file():
         raise VolumeFileError(f"volume file not found: {path}")
     try:
@@ -137,7 +139,11 @@ def _check_loaded(path: Path, meta: dict, data: np.ndarray, octants: Optional[np
     if not np.all(np.isfinite(data)):
         raise VolumeFileError(f"{path}: data contains NaN or Inf")
     w = data[..., 3]
-    if w.min() < 0.0 or w.max() > 1.0 or np.any(np.linalg.norm(data[..., :3], axis=-1) > w * (1 + 1e-5) + 1e-6):
+    # A volume read back from an RGBA8/RGBA16F export and saved again keeps its rounding, so
+    # |xyz| may exceed W by that much (RANGE_SLACK); the shader treats it as |xyz| = W.
+    from .export.metadata import RANGE_SLACK
+
+    if w.min() < 0.0 or w.max() > 1.0 or np.any(np.linalg.norm(data[..., :3], axis=-1) > w + RANGE_SLACK):
         raise VolumeFileError(f"{path}: values outside a directed solid angle's range (W in [0,1], |xyz| <= W)")
     if octants is not None and (octants.dtype != np.float32 or octants.shape != (N_OCTANTS, nz, ny, nx)):
         raise VolumeFileError(f"{path}: octants are {octants.dtype} {octants.shape}, expected float32 {(8, nz, ny, nx)}")
