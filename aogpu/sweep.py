@@ -12,7 +12,8 @@ Two layouts, with identical results (see ``shaders/bake/sweep_*.comp``):
 * ``"planes"``: one dispatch per anti-diagonal plane x + y + z = k for all octants at once.
   Many invocations: what GPUs want.
 
-Both skip the cells upstream of the occupied box (they stay 0), given ``occupied``.
+Both compute only the cells downstream of a start box: the occupied box (the rest stays
+0) or, for an incremental re-bake, the box of changed seeds (the rest keeps its values).
 """
 
 from __future__ import annotations
@@ -62,17 +63,22 @@ def full_box(grid: Grid) -> np.ndarray:
 
 
 def sweep(ctx: Context, grid: Grid, seeds: moderngl.Buffer, combine: str = "willmott",
-          occupied: Optional[np.ndarray] = None, method: Optional[str] = None) -> moderngl.Buffer:
-    """Run all 8 sweeps over ``seeds``; returns a new buffer of (8, nz, ny, nx) float32.
+          occupied: Optional[np.ndarray] = None, method: Optional[str] = None,
+          out: Optional[moderngl.Buffer] = None) -> moderngl.Buffer:
+    """Run all 8 sweeps over ``seeds``; returns the (8, nz, ny, nx) float32 buffer.
 
-    ``occupied`` is the inclusive (2, 3) cell box that holds every non-zero seed (x, y, z
-    order; ``lo > hi`` for none); cells upstream of it are not computed.
+    ``occupied`` is an inclusive (2, 3) cell box, (x, y, z) order (``lo > hi``: empty). Cells
+    whose upstream cone misses it are not computed and keep the output buffer's value. Into
+    a new buffer (``out=None``, cleared), the box must hold every non-zero seed; into the
+    previous bake's ``out``, every changed seed (an incremental re-bake).
     """
     method = choose_method(ctx, method)
     box = full_box(grid) if occupied is None else np.asarray(occupied, dtype=np.int64)
-    swept = ctx.gl.buffer(reserve=4 * N_OCTANTS * grid.n_cells)
-    if not np.array_equal(box, full_box(grid)):
-        swept.clear()  # skipped cells must read as 0
+    swept = out
+    if swept is None:
+        swept = ctx.gl.buffer(reserve=4 * N_OCTANTS * grid.n_cells)
+        if not np.array_equal(box, full_box(grid)):
+            swept.clear()  # skipped cells must read as 0
     seeds.bind_to_storage_buffer(0)
     swept.bind_to_storage_buffer(1)
     defines = {"AO_COMBINE": combine_define(combine)}

@@ -154,13 +154,17 @@ def upload(ctx: Context, grid: Grid, mesh: Mesh, method: str = "raster") -> Mesh
     }, n_pairs=int(start[-1]))
 
 
-def voxelize(ctx: Context, grid: Grid, mesh_gpu: MeshUpload, two_sided: bool = False) -> Coverage:
-    """Rasterise the uploaded mesh into fresh coverage buffers, by the upload's method."""
+def voxelize(ctx: Context, grid: Grid, mesh_gpu: MeshUpload, two_sided: bool = False,
+             into: Coverage | None = None) -> Coverage:
+    """Rasterise the uploaded mesh, by the upload's method, into fresh coverage buffers or,
+    with ``into``, on top of existing ones (atomic max: what is there stays unless exceeded)."""
     gl = ctx.gl
-    seeds = gl.buffer(reserve=4 * N_OCTANTS * grid.n_cells)
-    covered = gl.buffer(reserve=4 * grid.n_cells)
-    seeds.clear()
-    covered.clear()
+    if into is None:
+        into = Coverage(seeds=gl.buffer(reserve=4 * N_OCTANTS * grid.n_cells),
+                        covered=gl.buffer(reserve=4 * grid.n_cells))
+        into.seeds.clear()
+        into.covered.clear()
+    seeds, covered = into.seeds, into.covered
     seeds.bind_to_storage_buffer(0)
     covered.bind_to_storage_buffer(1)
     defines = {"AO_TWO_SIDED": int(bool(two_sided))}
@@ -169,7 +173,7 @@ def voxelize(ctx: Context, grid: Grid, mesh_gpu: MeshUpload, two_sided: bool = F
     else:
         _voxelize_columns(ctx, grid, mesh_gpu, defines)
     gl.memory_barrier()
-    return Coverage(seeds=seeds, covered=covered)
+    return into
 
 
 def _voxelize_raster(ctx: Context, grid: Grid, mesh_gpu: MeshUpload, defines: dict) -> None:
@@ -207,6 +211,21 @@ def _voxelize_columns(ctx: Context, grid: Grid, mesh_gpu: MeshUpload, defines: d
     groups = (mesh_gpu.n_pairs + 63) // 64
     gx = min(groups, _MAX_GROUPS_X)
     shader.run(gx, (groups + gx - 1) // gx, 1)
+
+
+def clear_box(ctx: Context, grid: Grid, coverage: Coverage, box: np.ndarray) -> None:
+    """Zero seeds and coverage in the inclusive cell box (2, 3), (x, y, z)."""
+    extent = box[1] - box[0] + 1
+    if np.any(extent <= 0):
+        return
+    shader = ctx.compute("bake/clear_box.comp")
+    shader["u_res"].value = grid.resolution
+    shader["u_box_lo"].value = tuple(int(v) for v in box[0])
+    shader["u_box_hi"].value = tuple(int(v) for v in box[1])
+    coverage.seeds.bind_to_storage_buffer(0)
+    coverage.covered.bind_to_storage_buffer(1)
+    shader.run(*(int(e + 3) // 4 for e in extent))
+    ctx.gl.memory_barrier()
 
 
 def read_seeds(grid: Grid, coverage: Coverage) -> np.ndarray:

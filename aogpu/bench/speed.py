@@ -94,6 +94,42 @@ def _sweep_time(ctx: Context, mesh: Mesh, res: int, method: str, skip: bool, rep
         cov.release()
 
 
+def _incremental_row(ctx: Context, mesh: Mesh, res: int, repeats: int) -> list[str]:
+    """Full bake against an incremental re-bake after an edit touching about 1% of the cells."""
+    from ..incremental import LiveBake, touched_box
+
+    live = LiveBake(mesh, res, context=ctx)
+    center = mesh.vertices[len(mesh.vertices) // 3]
+    dist = np.linalg.norm(mesh.vertices - center, axis=1)
+    target = 0.01 * np.prod(live.grid.resolution)
+    radius = 0.02
+    while True:  # grow the edited patch until its touched box is about 1% of the grid
+        near = dist < radius
+        faces = mesh.faces[near[mesh.faces].any(axis=1)]
+        box = touched_box(live.grid, mesh.vertices, faces)
+        if np.prod(box[1] - box[0] + 1) >= target or radius > 10:
+            break
+        radius *= 1.2
+    shift = 0.25 * live.grid.cell_size
+    edits = [mesh.vertices + np.where(near[:, None], shift, 0.0), mesh.vertices]
+    state = {"i": 0}
+
+    def incremental() -> float:
+        state["i"] ^= 1
+        t = time.perf_counter()
+        live.update(edits[state["i"]])
+        ctx.gl.finish()
+        return time.perf_counter() - t
+
+    inc = _repeat(incremental, repeats)
+    dirty = live.timings.get("dirty_cells", 0.0) / np.prod(live.grid.resolution)
+    full = _repeat(lambda: bake((edits[0], mesh.faces), res, bounds=live.grid.bounds, context=ctx).timings["total"],
+                   repeats)
+    live.release()
+    return [f"incremental re-bake, {mesh.name} {res}³, edit touching {dirty:.1%} of the cells", str(full), str(inc),
+            f"{full.median / inc.median:.2f}×"]
+
+
 def run(meshes: Sequence[Path], resolutions: Sequence[int], repeats: int, scaling_mesh: Optional[Path],
         subdivisions: int, backend: Optional[str], progress: bool = True) -> str:
     """All tables as Markdown text."""
@@ -218,6 +254,7 @@ def run(meshes: Sequence[Path], resolutions: Sequence[int], repeats: int, scalin
         rows.append([f"cache, unchanged {spot.name} 32³ (hit includes validation and key)", str(miss), str(hits),
                      f"{miss.median / hits.median:.0f}×"])
         bar.update(2)
+        rows.append(_incremental_row(ctx, spot, 64, repeats))
         out += ["### Skips", "", _table(["scene", "without", "with", "gain"], rows), ""]
 
         # 6. Cold start, in fresh processes.

@@ -1,8 +1,11 @@
 // Shared by the sweep layouts (sweep_rows.comp, sweep_planes.comp): buffers, indexing and
-// the occupied-box skip. In octant o's flipped frame (x' = x when s_o.x > 0, else nx-1-x,
-// likewise y and z) every cell depends on its neighbours at x'-1, y'-1 and z'-1, and a
-// cell whose upstream cone holds no seed stays 0. So cells with x' < first.x (or y', z')
-// are never computed: the swept buffer is cleared to 0 beforehand.
+// the start box. In octant o's flipped frame (x' = x when s_o.x > 0, else nx-1-x, likewise
+// y and z) every cell depends on its neighbours at x'-1, y'-1 and z'-1, so a cell whose
+// upstream cone misses the box [u_occupied_lo, u_occupied_hi] keeps whatever the swept
+// buffer holds: 0 in a cleared buffer when the box holds every seed (skipping empty space),
+// or the previous bake's value when the box holds every changed seed (incremental re-bake).
+// Only cells with x' >= first.x, y' >= first.y and z' >= first.z are computed; their
+// neighbours are read from the buffer (0 outside the grid).
 #include "lib/conventions.glsl"
 #include "bake/combine.glsl"
 

@@ -17,11 +17,11 @@ void main()
     if (xf >= u_res.x || yf >= u_res.y || zf < 0 || zf >= u_res.z)
         return;
     if (u_occupied_hi.x < u_occupied_lo.x || any(lessThan(ivec3(xf, yf, zf), first)))
-        return;  // upstream of every seed: stays 0
+        return;  // upstream of the start box: keeps the buffer's value
     int x = unflip(xf, s.x, u_res.x), y = unflip(yf, s.y, u_res.y), z = unflip(zf, s.z, u_res.z);
     float w = uintBitsToFloat(seeds[cellIndex(o, x, y, z)]);
-    float a = xf > first.x ? swept[cellIndex(o, x - s.x, y, z)] : 0.0;
-    float b = yf > first.y ? swept[cellIndex(o, x, y - s.y, z)] : 0.0;
-    float c = zf > first.z ? swept[cellIndex(o, x, y, z - s.z)] : 0.0;
+    float a = xf > 0 ? swept[cellIndex(o, x - s.x, y, z)] : 0.0;
+    float b = yf > 0 ? swept[cellIndex(o, x, y - s.y, z)] : 0.0;
+    float c = zf > 0 ? swept[cellIndex(o, x, y, z - s.z)] : 0.0;
     swept[cellIndex(o, x, y, z)] = sweepUpdate(w, a, b, c);
 }

@@ -16,7 +16,7 @@ void main()
     int nx = u_res.x, ny = u_res.y, nz = u_res.z;
     ivec3 first = firstCell(s);
     if (u_occupied_hi.x < u_occupied_lo.x)
-        return;  // empty grid: everything stays 0
+        return;  // empty box: nothing to compute
     for (int d = first.y + first.z; d <= ny + nz - 2; ++d) {
         int zFirst = max(first.z, d - (ny - 1));
         int zLast = min(d - first.y, nz - 1);
@@ -24,8 +24,8 @@ void main()
             int yf = d - zf;
             int y = unflip(yf, s.y, ny);
             int z = unflip(zf, s.z, nz);
-            bool hasY = yf > first.y, hasZ = zf > first.z;  // else the neighbour is a 0 cell
-            float prev = 0.0;
+            bool hasY = yf > 0, hasZ = zf > 0;  // neighbours outside the grid count as 0
+            float prev = first.x > 0 ? swept[cellIndex(o, unflip(first.x - 1, s.x, nx), y, z)] : 0.0;
             for (int xf = first.x; xf < nx; ++xf) {
                 int x = unflip(xf, s.x, nx);
                 float w = uintBitsToFloat(seeds[cellIndex(o, x, y, z)]);
