@@ -111,17 +111,9 @@ def load(path: os.PathLike | str) -> AOVolume:
         raise VolumeFileError(
             f"{path} is not a readable aogpu volume (.npz): {exc}; re-bake or re-save it"
         ) from None
-    try:
-        meta = json.loads(bytes(meta_bytes.astype(np.uint8)).decode("utf-8"))
-    except (ValueError, UnicodeDecodeError):
-        raise VolumeFileError(f"{path}: metadata is not valid JSON; the file was damaged or edited") from None
-    if not isinstance(meta, dict) or meta.get("format") != FORMAT_NAME:
-        raise VolumeFileError(f"{path} is not an aogpu volume (format tag missing)")
-    if meta.get("version") != FORMAT_VERSION:
-        raise VolumeFileError(
-            f"{path} is aogpu volume format version {meta.get('version')!r}; this aogpu reads "
-            f"version {FORMAT_VERSION}: re-bake it with this version"
-        )
+    from .export.metadata import parse_metadata
+
+    meta = parse_metadata(path, bytes(meta_bytes.astype(np.uint8)))
     return _check_loaded(path, meta, data, octants)
 
 

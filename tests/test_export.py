@@ -159,10 +159,6 @@ def test_every_format_carries_the_same_metadata(tmp_path, rng, ext):
                                               "mipmaps": False}
 
 
-def test_metadata_version_is_the_npz_version():
-    assert metadata.FORMAT_VERSION == aogpu.volume.FORMAT_VERSION
-
-
 def test_baked_volume_round_trips_through_every_format(tmp_path, ctx):
     import trimesh
 

@@ -80,7 +80,8 @@ def meta_bytes(meta: dict) -> np.ndarray:
 
 def test_other_version_and_edited_metadata(tmp_path, rng):
     vol = small_volume(rng)
-    good = {"format": "aogpu-volume", "version": 1, "bounds": vol.bounds.tolist(), "resolution": [5, 4, 3]}
+    good = {"format": "aogpu-volume", "version": 1, "bounds": vol.bounds.tolist(), "resolution": [5, 4, 3],
+            "encoding": {"name": "rgba32f"}}
     path = tmp_path / "v.npz"
     rewrite(path, meta=meta_bytes(dict(good, version=99)), data=vol.data)
     with pytest.raises(VolumeFileError, match="version 99"):

@@ -1,7 +1,7 @@
 """The metadata every aogpu volume file carries, and the texel encodings of the export formats.
 
 One JSON object, the same in every format (npz, KTX2, OpenEXR, raw + JSON). It is versioned
-with ``aogpu.volume.FORMAT_VERSION``; readers refuse other versions. Keys:
+by ``aogpu.volume.FORMAT_VERSION``; readers refuse other versions. Keys:
 
 * ``format`` (``"aogpu-volume"``), ``version``, ``aogpu_version`` (the writer's version);
 * ``bounds`` ``[[xmin, ymin, zmin], [xmax, ymax, zmax]]`` in mesh units, ``resolution``
@@ -24,8 +24,7 @@ from ..encode import pack_rgba8, pack_rgba16f, unpack_rgba8
 from ..errors import GridError, VolumeFileError
 from ..grid import check_bounds
 
-FORMAT_NAME = "aogpu-volume"
-FORMAT_VERSION = 1  # == aogpu.volume.FORMAT_VERSION (a test checks)
+from ..volume import FORMAT_NAME, FORMAT_VERSION  # noqa: E402  (one definition for every format)
 
 #: encoding name -> (numpy dtype of a stored channel, scale, bias): value = stored * scale + bias,
 #: with RGBA8 read as UNORM (byte / 255). Every encoding stores 4 channels x, y, z, w.
