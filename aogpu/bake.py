@@ -71,10 +71,19 @@ def check_settings(combine: str, grid: Grid, ctx: Optional[Context] = None) -> N
 
 @contextmanager
 def _stage(ctx: Context, timings: dict, name: str) -> Iterator[None]:
+    """Wall clock after ``glFinish`` for every device; on hardware also a GL timer query
+    (``gpu_<stage>``), the right tool there. llvmpipe's timer queries are meaningless."""
+    query = None if ctx.is_software else ctx.timer_query()
     start = time.perf_counter()
-    yield
-    ctx.gl.finish()  # llvmpipe's timer queries are meaningless; wall clock after finish()
+    if query is not None:
+        with query:
+            yield
+    else:
+        yield
+    ctx.gl.finish()
     timings[name] = time.perf_counter() - start
+    if query is not None:
+        timings[f"gpu_{name}"] = query.elapsed * 1e-9
 
 
 def bake(mesh: MeshSource, resolution: Resolution = 32, *, eps: float = DEFAULT_EPS,

@@ -58,3 +58,14 @@ def test_error_lists_what_was_tried(monkeypatch):
     msg = str(info.value)
     assert "egl: no egl display" in msg and "osmesa: no osmesa display" in msg
     assert "libegl1" in msg and "libosmesa6" in msg and "4.3" in msg
+
+
+def test_hardware_path_adds_gpu_timer_figures(ctx, monkeypatch):
+    # llvmpipe's timer values are meaningless, so only the plumbing is checked here: on a
+    # hardware device each stage also reports its GL timer-query time as gpu_<stage>.
+    import trimesh
+
+    monkeypatch.setattr(type(ctx), "is_software", property(lambda self: False))
+    vol = aogpu.bake(trimesh.creation.box(), 8, context=ctx, voxelize_method="columns", sweep_method="rows")
+    assert {f"gpu_{s}" for s in ("upload", "voxelize", "sweep", "encode", "readback")} <= set(vol.timings)
+    assert ctx.timer_query() is ctx.timer_query()

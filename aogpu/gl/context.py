@@ -106,6 +106,12 @@ class Context:
         ]
         return {k: info[k] for k in keys if k in info}
 
+    def timer_query(self) -> moderngl.Query:
+        """One GL time-elapsed query per context, reused (moderngl queries cannot be released)."""
+        if getattr(self, "_timer", None) is None:
+            self._timer = self.gl.query(time=True)
+        return self._timer
+
     def make_current(self) -> None:
         """Make this context current and leave it so (cheap when it already is).
 
