@@ -11,8 +11,9 @@ import numpy as np
 from . import __version__
 from .encode import encode, read_volume
 from .gl.context import Context, default_context
-from .grid import COMBINE_MODES, DEFAULT_EPS, Grid, Resolution, grown_bounds, parse_resolution
+from .grid import COMBINE_MODES, DEFAULT_EPS, N_OCTANTS, Grid, Resolution, grown_bounds, parse_resolution
 from .errors import GridError
+from .memory import estimate_memory, format_bytes, resolve_budget
 from .mesh import Mesh, MeshSource, load_mesh
 from .sweep import combine_define, read_swept, sweep
 from .voxelize import upload, voxelize
@@ -49,15 +50,39 @@ def bake_settings(mesh: Mesh, grid: Grid, *, eps: float, explicit_bounds: bool, 
     }
 
 
-def check_settings(combine: str, grid: Grid, ctx: Optional[Context] = None) -> None:
+def check_settings(combine: str, grid: Grid, ctx: Optional[Context] = None, *, n_vertices: int = 0,
+                   n_faces: int = 0, keep_octants: bool = False,
+                   memory_budget: Optional[object] = None) -> None:
+    """Refuse, before allocating anything, a bake the device or the memory budget can't hold."""
     combine_define(combine)
-    if ctx is not None:
-        limit = ctx.max_3d_texture_size
-        if max(grid.resolution) > limit:
-            raise GridError(
-                f"resolution {grid.resolution} exceeds this device's largest 3D texture ({limit}); "
-                "use a smaller resolution"
-            )
+    if ctx is None:
+        return
+    limit = ctx.max_3d_texture_size
+    if max(grid.resolution) > limit:
+        raise GridError(
+            f"resolution {grid.resolution} exceeds this device's largest 3D texture ({limit}); "
+            "use a smaller resolution"
+        )
+    need = estimate_memory(grid.resolution, n_vertices, n_faces, keep_octants)
+    budget = resolve_budget(memory_budget)
+    if need.total > budget:
+        raise GridError(
+            f"a bake at {grid.resolution[0]}x{grid.resolution[1]}x{grid.resolution[2]} needs about "
+            f"{format_bytes(need.total)} ({format_bytes(need.device)} GPU + {format_bytes(need.host)} host), "
+            f"above the memory budget of {format_bytes(budget)}; lower the resolution or raise the "
+            "budget (memory_budget= or AOGPU_MEMORY_BUDGET)"
+        )
+    # The shaders index one storage buffer of 8 values per cell; past the device's block size
+    # the GPU silently reads zeros (measured on llvmpipe), and past 2^31 an int index wraps.
+    ssbo = ctx.max_storage_block_size
+    if need.largest_buffer > ssbo or N_OCTANTS * grid.n_cells >= 2**31:
+        max_cells = min(ssbo // (4 * N_OCTANTS), (2**31 - 1) // N_OCTANTS)
+        raise GridError(
+            f"a bake at {grid.resolution[0]}x{grid.resolution[1]}x{grid.resolution[2]} needs a "
+            f"{format_bytes(need.largest_buffer)} storage buffer, above this device's limit of "
+            f"{format_bytes(ssbo)} (GL_MAX_SHADER_STORAGE_BLOCK_SIZE); use at most {max_cells} cells "
+            f"(about {int(round(max_cells ** (1 / 3)))}^3)"
+        )
 
 
 @contextmanager
@@ -71,19 +96,21 @@ def _stage(ctx: Context, timings: dict, name: str) -> Iterator[None]:
 def bake(mesh: MeshSource, resolution: Resolution = 32, *, eps: float = DEFAULT_EPS,
          bounds: Optional[Sequence[Sequence[float]]] = None, two_sided: bool = False,
          combine: str = "willmott", keep_octants: bool = False,
-         context: Optional[Context] = None) -> AOVolume:
+         context: Optional[Context] = None, memory_budget: Optional[object] = None) -> AOVolume:
     """Bake a directional-occlusion volume on the GPU.
 
     ``mesh``: a path, ``trimesh.Trimesh`` or ``(vertices, faces)``. ``resolution``: int or
     ``(nx, ny, nz)``. ``eps`` grows the mesh box (ignored with explicit ``bounds``, (2, 3)
     mesh units). ``two_sided`` seeds back faces too. ``combine`` names the sweep's combine
-    function (see ``aogpu.grid.COMBINE_MODES``). Returns an :class:`AOVolume` whose
+    function (see ``aogpu.grid.COMBINE_MODES``). ``memory_budget`` (bytes, or ``"4G"``;
+    default ``$AOGPU_MEMORY_BUDGET`` else 4 GiB) caps :func:`estimate_memory`. Returns an :class:`AOVolume` whose
     ``timings`` hold seconds per stage.
     """
     m = load_mesh(mesh)
     grid = make_grid(m, resolution, eps, bounds)
     ctx = context or default_context()
-    check_settings(combine, grid, ctx)
+    check_settings(combine, grid, ctx, n_vertices=len(m.vertices), n_faces=len(m.faces),
+                   keep_octants=keep_octants, memory_budget=memory_budget)
     timings: dict[str, float] = {}
     resources = []
     try:

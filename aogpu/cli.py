@@ -56,9 +56,12 @@ def cmd_bake(args: argparse.Namespace) -> int:
 
     if args.out is not None and Path(args.out).suffix.lower() != ".npz":
         raise OutputError(f"output {args.out} must end in .npz")
+    if args.out is not None and not Path(args.out).parent.is_dir():
+        # Fail before the bake, not after it; atomic_path checks again when writing.
+        raise OutputError(f"cannot write {args.out}: folder {Path(args.out).parent} does not exist")
     ctx = Context(args.backend)
     volume = bake(args.mesh, args.resolution, eps=args.eps, two_sided=args.two_sided,
-                  combine=args.combine, context=ctx)
+                  combine=args.combine, context=ctx, memory_budget=args.memory_budget)
     nx, ny, nz = volume.resolution
     dropped = volume.settings["dropped_faces"]
     line = (f"{Path(args.mesh).name}: {volume.settings['faces']} faces"
@@ -117,6 +120,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--two-sided", action="store_true", help="seed back faces too")
     p.add_argument("--combine", default="willmott", help="sweep combine function (willmott, average, max)")
     p.add_argument("-o", "--out", default=None, help="write the volume to OUT.npz")
+    p.add_argument("--memory-budget", default=None,
+                   help="refuse bakes needing more memory, e.g. 2G (default $AOGPU_MEMORY_BUDGET, else 4G)")
     p.set_defaults(func=cmd_bake)
 
     p = sub.add_parser("info", help="print the GL backend, renderer and limits")

@@ -72,6 +72,27 @@ def _from_trimesh(obj: Any, name: str) -> tuple[np.ndarray, np.ndarray]:
     return np.asarray(obj.vertices), np.asarray(obj.faces)
 
 
+def _describe_load_failure(exc: BaseException) -> str:
+    """The most telling first line in an exception chain from trimesh.
+
+    For binary data in a text format trimesh ends in an ImportError of an optional charset
+    detector, which says nothing about the file; the exception it was handling does.
+    """
+    chain = []
+    e: BaseException | None = exc
+    while e is not None and len(chain) < 8:
+        chain.append(e)
+        e = e.__cause__ or e.__context__
+    for e in chain:
+        if isinstance(e, (ImportError, UnicodeDecodeError)):
+            continue
+        text = str(e).strip()
+        return text.splitlines()[0] if text else type(e).__name__
+    if any(isinstance(e, UnicodeDecodeError) for e in chain):
+        return "binary data where text was expected"
+    return type(exc).__name__
+
+
 def _load_file(path: Path) -> tuple[np.ndarray, np.ndarray]:
     import trimesh
 
@@ -84,10 +105,12 @@ def _load_file(path: Path) -> tuple[np.ndarray, np.ndarray]:
             pass
     except OSError as exc:
         raise MeshError(f"cannot read mesh file {path}: {exc.strerror or exc}") from None
+    if path.stat().st_size == 0:
+        raise MeshError(f"mesh file {path} is empty (0 bytes); give a complete mesh file")
     try:
         loaded = trimesh.load(str(path), process=False)
     except Exception as exc:  # trimesh raises many types for bad files
-        msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        msg = _describe_load_failure(exc)
         raise MeshError(
             f"cannot load {path} as a mesh ({msg}); check that it is a complete "
             "OBJ, PLY, STL, OFF or GLB/glTF file"

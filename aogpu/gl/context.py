@@ -87,6 +87,11 @@ class Context:
         return int(self.gl.info["GL_MAX_3D_TEXTURE_SIZE"])
 
     @property
+    def max_storage_block_size(self) -> int:
+        """GL_MAX_SHADER_STORAGE_BLOCK_SIZE in bytes: the largest buffer one shader block can see."""
+        return int(self.gl.info["GL_MAX_SHADER_STORAGE_BLOCK_SIZE"])
+
+    @property
     def is_software(self) -> bool:
         r = self.renderer.lower()
         return "llvmpipe" in r or "softpipe" in r or "swrast" in r
