@@ -109,6 +109,7 @@ def bake(mesh: MeshSource, resolution: Resolution = 32, *, eps: float = DEFAULT_
     m = load_mesh(mesh)
     grid = make_grid(m, resolution, eps, bounds)
     ctx = context or default_context()
+    ctx.make_current()
     check_settings(combine, grid, ctx, n_vertices=len(m.vertices), n_faces=len(m.faces),
                    keep_octants=keep_octants, memory_budget=memory_budget)
     timings: dict[str, float] = {}

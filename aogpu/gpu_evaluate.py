@@ -41,6 +41,7 @@ def volume_occlusion_gpu(ctx: Context, data: np.ndarray, bounds: np.ndarray, poi
                          normals: np.ndarray) -> np.ndarray:
     """GLSL ``aoVolumeOcclusionLocal`` on an RGBA32F texture made from ``data`` (nz, ny, nx, 4)."""
     nz, ny, nx = data.shape[:3]
+    ctx.make_current()
     tex = ctx.gl.texture3d((nx, ny, nz), 4, np.ascontiguousarray(data, np.float32).tobytes(), dtype="f4")
     tex.filter = (moderngl.LINEAR, moderngl.LINEAR)
     tex.repeat_x = tex.repeat_y = tex.repeat_z = False

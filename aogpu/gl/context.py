@@ -70,6 +70,7 @@ class Context:
                 + "; ".join(failures)
             )
         self.creation_seconds = time.perf_counter() - start
+        self.make_current()
         self._programs: dict[tuple, Any] = {}
         self.compile_seconds: dict[str, float] = {}
 
@@ -111,10 +112,28 @@ class Context:
         ]
         return {k: info[k] for k in keys if k in info}
 
+    def make_current(self) -> None:
+        """Make this GL context the thread's current one.
+
+        GL calls go to whichever context is current, not to the one a moderngl object came
+        from: with two contexts in a process, work on one while the other is current lands in
+        the wrong context, and releasing a context leaves none current (later calls then
+        silently do nothing; both measured on EGL/llvmpipe). Every aogpu entry point that
+        touches the GPU calls this first.
+        """
+        if self.released:
+            raise ContextError("this aogpu.Context was released; create a new one")
+        self.gl.__enter__()
+
+    @property
+    def released(self) -> bool:
+        return isinstance(self.gl.mglo, moderngl.InvalidObject)
+
     # -- programs -------------------------------------------------------------------------
     def compute(self, name: str, defines: Optional[Mapping[str, object]] = None) -> moderngl.ComputeShader:
         """A compiled compute shader from ``shaders/NAME``, cached per defines."""
         key = ("compute", name, tuple(sorted((defines or {}).items())))
+        self.make_current()
         if key not in self._programs:
             source = build_source(name, defines)
             self._programs[key] = self._compile(name, lambda: self.gl.compute_shader(source))
@@ -124,6 +143,7 @@ class Context:
                 defines: Optional[Mapping[str, object]] = None) -> moderngl.Program:
         """A compiled render program from ``shaders/`` stage files, cached per defines."""
         key = ("program", vertex, fragment, geometry, tuple(sorted((defines or {}).items())))
+        self.make_current()
         if key not in self._programs:
             sources = dict(
                 vertex_shader=build_source(vertex, defines),
@@ -145,6 +165,9 @@ class Context:
 
     def release(self) -> None:
         """Release every program and the context itself."""
+        if self.released:
+            return
+        self.make_current()  # delete the programs in this context, not in whichever is current
         for prog in self._programs.values():
             prog.release()
         self._programs.clear()
