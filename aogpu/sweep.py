@@ -34,16 +34,38 @@ def _local_size(grid: Grid) -> int:
     return size
 
 
+#: Loop iterations one invocation may run per dispatch. llvmpipe (gallivm) stops every loop
+#: of a shader after 65535 iterations in total, silently; this leaves a margin.
+MAX_LOOP_ITERATIONS = 60000
+
+
+def diagonal_chunks(grid: Grid, local_size: int) -> list[tuple[int, int]]:
+    """Ranges ``[d0, d1)`` of anti-diagonals ``y + z = d``, one per dispatch.
+
+    An invocation walks ``ceil(rows / local_size)`` rows of ``nx`` cells per diagonal, plus
+    the loop tests; chunks keep that below :data:`MAX_LOOP_ITERATIONS`.
+    """
+    nx, ny, nz = grid.resolution
+    n_diagonals = ny + nz - 1
+    rows = min(ny, nz)
+    per_diagonal = -(-rows // local_size) * (nx + 1) + 2
+    step = max(1, MAX_LOOP_ITERATIONS // per_diagonal)
+    return [(d, min(d + step, n_diagonals)) for d in range(0, n_diagonals, step)]
+
+
 def sweep(ctx: Context, grid: Grid, seeds: moderngl.Buffer, combine: str = "willmott") -> moderngl.Buffer:
     """Run all 8 sweeps over ``seeds``; returns a new buffer of (8, nz, ny, nx) float32."""
+    local_size = _local_size(grid)
     shader = ctx.compute("bake/sweep_rows.comp",
-                         {"AO_COMBINE": combine_define(combine), "SWEEP_LOCAL_SIZE": _local_size(grid)})
+                         {"AO_COMBINE": combine_define(combine), "SWEEP_LOCAL_SIZE": local_size})
     swept = ctx.gl.buffer(reserve=4 * N_OCTANTS * grid.n_cells)
     seeds.bind_to_storage_buffer(0)
     swept.bind_to_storage_buffer(1)
     shader["u_res"].value = grid.resolution
-    shader.run(N_OCTANTS, 1, 1)
-    ctx.gl.memory_barrier()
+    for d0, d1 in diagonal_chunks(grid, local_size):
+        shader["u_diagonals"].value = (d0, d1)
+        shader.run(N_OCTANTS, 1, 1)
+        ctx.gl.memory_barrier()  # the next chunk reads what this one wrote
     return swept
 
 

@@ -15,12 +15,27 @@ void main()
     int cell = int(gl_GlobalInvocationID.x);
     if (cell >= nCells)
         return;
+    float v[8];
     float total = 0.0;
-    vec3 d = vec3(0.0);
     for (int o = 0; o < 8; ++o) {
-        float v = swept[o * nCells + cell];
-        total += v;
-        d -= v * aoOctantSign(o);
+        v[o] = swept[o * nCells + cell];
+        total += v[o];
+    }
+    // D_axis = sum of v over octants with s_axis = -1 minus those with s_axis = +1, taken as
+    // differences of opposite pairs first. Inside solids the 8 values are nearly equal; each
+    // difference is then exact (Sterbenz), so D keeps its relative precision where it is
+    // small. Summing v_o * -s_o directly left rounding of order ulp(1) in D, which the
+    // division by max(|D|, AO_DIRECTION_EPSILON) below amplified up to 1e4-fold (measured:
+    // 8e-4 error in xyz for a nearly solid cell).
+    vec3 d;
+    for (int axis = 0; axis < 3; ++axis) {
+        int bit = 1 << axis;
+        float sum = 0.0;
+        for (int o = 0; o < 8; ++o) {
+            if ((o & bit) == 0)
+                sum += v[o] - v[o | bit];
+        }
+        d[axis] = sum;
     }
     float w = total * 0.125;
     float len = length(d);

@@ -16,6 +16,10 @@ layout(std430, binding = 0) readonly buffer Seeds { uint seeds[]; };  // [o][z][
 layout(std430, binding = 1) coherent buffer Swept { float swept[]; }; // [o][z][y][x]
 
 uniform ivec3 u_res;  // (nx, ny, nz)
+// Anti-diagonals d in [x, y) run in this dispatch. aogpu.sweep splits the sweep into several
+// dispatches so no invocation loops more than llvmpipe's limit of 65535 iterations (beyond
+// it the loops silently stop: measured at 256 x 256 x 1, where whole rows stayed unwritten).
+uniform ivec2 u_diagonals;
 
 int cellIndex(int o, int x, int y, int z)
 {
@@ -27,7 +31,7 @@ void main()
     int o = int(gl_WorkGroupID.x);
     ivec3 s = ivec3(aoOctantSign(o));
     int nx = u_res.x, ny = u_res.y, nz = u_res.z;
-    for (int d = 0; d <= ny + nz - 2; ++d) {
+    for (int d = u_diagonals.x; d < u_diagonals.y; ++d) {
         int zFirst = max(0, d - (ny - 1));
         int zLast = min(d, nz - 1);
         for (int zf = zFirst + int(gl_LocalInvocationID.x); zf <= zLast; zf += SWEEP_LOCAL_SIZE) {
