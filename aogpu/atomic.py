@@ -28,7 +28,10 @@ def atomic_path(path: os.PathLike | str, suffix: str = "") -> Iterator[Path]:
     os.close(fd)
     tmp_path = Path(tmp)
     try:
-        yield tmp_path
+        try:
+            yield tmp_path
+        except OSError as exc:  # the writer failed (disk full, quota, I/O error)
+            raise OutputError(f"cannot write {target}: {exc.strerror or exc}") from None
         try:
             os.replace(tmp_path, target)
         except OSError as exc:

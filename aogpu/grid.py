@@ -64,6 +64,8 @@ def parse_resolution(resolution: Resolution) -> tuple[int, int, int]:
     """
     if isinstance(resolution, (bool, np.bool_)):
         raise GridError(f"resolution must be an int or (nx, ny, nz), not {resolution!r}")
+    if isinstance(resolution, (str, bytes)):  # iterable, but "32" is not (3, 2)
+        raise GridError(f"resolution must be an int or (nx, ny, nz) of ints, not the string {resolution!r}")
     if isinstance(resolution, (int, np.integer)):
         values = [resolution] * 3
     else:
@@ -127,7 +129,7 @@ def check_bounds(bounds: np.ndarray | Sequence[Sequence[float]]) -> np.ndarray:
         if not b[1, axis] > b[0, axis]:
             what = "empty" if b[1, axis] == b[0, axis] else "inverted"
             raise GridError(
-                f"bounds are {what} on {'xyz'[axis]}: lo={b[0, axis]!r}, hi={b[1, axis]!r}; "
+                f"bounds are {what} on {'xyz'[axis]}: lo={float(b[0, axis])!r}, hi={float(b[1, axis])!r}; "
                 "hi must be greater than lo on every axis"
             )
     return b

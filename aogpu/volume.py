@@ -198,13 +198,16 @@ def _check_loaded(path: Path, meta: dict, data: np.ndarray, octants: Optional[np
     bounds = meta["bounds"]
     nx, ny, nz = meta["resolution"]
     if not np.all(np.isfinite(data)):
-        raise VolumeFileError(f"{path}: data contains NaN or Inf")
+        raise VolumeFileError(f"{path}: data contains NaN or Inf; the file was damaged or edited, re-bake it")
     w = data[..., 3]
     if w.min() < 0.0 or w.max() > 1.0 or np.any(np.linalg.norm(data[..., :3], axis=-1) > w * (1 + 1e-5) + 1e-6):
-        raise VolumeFileError(f"{path}: values outside a directed solid angle's range (W in [0,1], |xyz| <= W)")
+        raise VolumeFileError(
+            f"{path}: values outside a directed solid angle's range (W in [0,1], |xyz| <= W); "
+            "the file was damaged or edited, re-bake it"
+        )
     if octants is not None and not (np.all(np.isfinite(octants)) and octants.min() >= 0.0
                                     and octants.max() <= 1.0):
-        raise VolumeFileError(f"{path}: octant values outside [0, 1]")
+        raise VolumeFileError(f"{path}: octant values outside [0, 1]; the file was damaged or edited, re-bake it")
     settings = meta.get("settings", {})
     timings = meta.get("timings", {})
     if not isinstance(settings, dict) or not isinstance(timings, dict):
