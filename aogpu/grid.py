@@ -111,7 +111,9 @@ def grown_bounds(mesh_lo: np.ndarray, mesh_hi: np.ndarray, eps: float = DEFAULT_
     lo = np.asarray(mesh_lo, dtype=np.float64)
     hi = np.asarray(mesh_hi, dtype=np.float64)
     d = hi - lo
-    grow = np.sqrt(np.array([d[1] * d[2], d[0] * d[2], d[0] * d[1]]) / (4.0 * math.pi * eps))
+    # sqrt(a) * sqrt(b), not sqrt(a * b): the product underflows for meshes below ~1e-160.
+    r = np.sqrt(d)
+    grow = np.array([r[1] * r[2], r[0] * r[2], r[0] * r[1]]) / math.sqrt(4.0 * math.pi * eps)
     return np.stack([lo - grow, hi + grow])
 
 

@@ -16,6 +16,9 @@ from .errors import MeshError
 #: zero-area and is dropped: it covers no sky, and its normal is undefined.
 DEGENERATE_AREA_FRACTION = 1e-14
 
+#: Largest coordinate magnitude accepted: products of two stay far inside float64's range.
+MAX_COORDINATE = 1e150
+
 MeshSource = Union[str, os.PathLike, "trimesh.Trimesh", "trimesh.Scene", tuple, "Mesh"]  # noqa: F821
 
 
@@ -184,10 +187,21 @@ def _validate(vertices: Any, faces: Any, name: str) -> Mesh:
             f"{name}: {n_bad} vertices used by faces have NaN or Inf coordinates; "
             "remove or repair them"
         )
-    tri = v[f]
-    cross = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
-    area2 = np.linalg.norm(cross, axis=1)
-    diag2 = float(np.sum((used.max(axis=0) - used.min(axis=0)) ** 2))
+    biggest = float(np.abs(used).max())
+    if biggest > MAX_COORDINATE:
+        raise MeshError(
+            f"{name}: coordinates reach {biggest:.3g}, beyond +-{MAX_COORDINATE:.0e} where float64 "
+            "geometry overflows; rescale the mesh"
+        )
+    # Areas relative to the squared box diagonal, on coordinates divided by the box's largest
+    # side, so a mesh at 1e-200 or 1e100 scale neither underflows to "zero area" nor overflows.
+    lo, hi = used.min(axis=0), used.max(axis=0)
+    side = float((hi - lo).max())
+    if side == 0.0:
+        raise MeshError(f"{name}: all {len(f)} triangles have zero area; nothing can occlude")
+    tri = (v[f] - lo) / side
+    area2 = np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1)
+    diag2 = float(np.sum(((hi - lo) / side) ** 2))
     keep = area2 > 2.0 * DEGENERATE_AREA_FRACTION * diag2
     if not keep.any():
         raise MeshError(f"{name}: all {len(f)} triangles have zero area; nothing can occlude")

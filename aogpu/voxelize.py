@@ -18,8 +18,12 @@ from dataclasses import dataclass
 import moderngl
 import numpy as np
 
+from .errors import GridError
 from .gl.context import Context
 from .grid import Grid, N_OCTANTS
+
+#: Farthest a vertex may lie from the grid, in cells: float32's integers are exact to 2^24.
+MAX_GRID_COORDINATE = float(2**24)
 from .mesh import Mesh
 
 
@@ -52,7 +56,11 @@ class Coverage:
 def face_normals(mesh: Mesh) -> np.ndarray:
     """Unit face normals (F, 3) float64, from the float64 mesh (right-handed winding)."""
     tri = mesh.triangles
-    n = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    e1, e2 = tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]
+    # Scale each triangle's edges to order 1 first: the cross product of tiny edges would
+    # underflow to 0 (a NaN normal) and of huge ones overflow.
+    scale = np.maximum(np.abs(e1).max(axis=1), np.abs(e2).max(axis=1))[:, None]
+    n = np.cross(e1 / scale, e2 / scale)
     return n / np.linalg.norm(n, axis=1, keepdims=True)
 
 
@@ -60,7 +68,17 @@ def grid_vertices(grid: Grid, mesh: Mesh) -> np.ndarray:
     """Vertices in grid coordinates as float32 (V, 3): what the GPU and reference both see.
 
     The subtraction happens in float64, so a mesh far from the origin keeps its precision.
+    Raises :class:`GridError` when a vertex lies more than ``MAX_GRID_COORDINATE`` cells
+    from the grid: float32 can no longer place it to within a cell.
     """
+    g = grid.to_grid(mesh.vertices[np.unique(mesh.faces)])
+    far = float(np.abs(g).max()) if g.size else 0.0
+    if not far <= MAX_GRID_COORDINATE:
+        raise GridError(
+            f"a mesh vertex lies {far:.3g} cells from the grid, beyond the {MAX_GRID_COORDINATE:.0f} "
+            "cells float32 can place to within one cell; give bounds that cover more of the mesh, "
+            "or crop it"
+        )
     return grid.to_grid(mesh.vertices).astype(np.float32)
 
 

@@ -125,6 +125,7 @@ ARRAY_CASES = [
     ("inf-vertices", (np.array([[0, 0, 0], [np.inf, 0, 0], [0, 1, 0]]), np.array([[0, 1, 2]])), "NaN or Inf"),
     ("degenerate", (np.array([[0, 0, 0], [1, 1, 1], [2, 2, 2]]), np.array([[0, 1, 2]])), "zero area"),
     ("three-items", (V3, np.array([[0, 1, 2]]), None), "pair"),
+    ("coordinates-overflow", (V3 * 1e200, np.array([[0, 1, 2]])), "beyond"),
     ("not-a-mesh-object", 42, "cannot use a int"),
 ]
 
@@ -164,6 +165,7 @@ GRID_CASES = [
     ("eps-nan", dict(eps=float("nan")), "finite"),
     ("eps-inf", dict(eps=float("inf")), "finite"),
     ("combine-unknown", dict(combine="median"), "unknown combine"),
+    ("vertex-far-from-grid", dict(bounds=[[0, 0, 0], [1e-9, 1e-9, 1e-9]]), "cells from the grid"),
 ]
 
 

@@ -233,9 +233,11 @@ def test_far_from_origin(ctx, offset):
     np.testing.assert_allclose(b.octants, a.octants, rtol=0, atol=1e-5)
 
 
-@pytest.mark.parametrize("scale", [1e-6, 1e6])
+@pytest.mark.parametrize("scale", [1e-300, 1e-6, 1e6, 1e140])
 def test_extreme_scales(ctx, scale):
-    """Scaling by 1e-6 or 1e6 changes grid coordinates only by float64 rounding."""
+    """Scaling by 1e-6 or 1e6 (and on to 1e-300 and 1e140) changes grid coordinates only by
+    float64 rounding. Before the fixes, 1e-300 underflowed in the area test, the normals and
+    the bounds growth (zero-area error, NaN normals, empty bounds). Measured: bit-identical."""
     m = real_mesh("spot")
     a = bake_checked(ctx, m, 32)
     b = bake_checked(ctx, moved(m, scale=scale), 32)
