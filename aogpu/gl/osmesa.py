@@ -63,6 +63,16 @@ class OSMesaLoader:
             self._ctx = None
             raise OSError("OSMesaMakeCurrent failed")
 
+    def __enter__(self) -> "OSMesaLoader":
+        """Make this context current (moderngl's ``Context.__enter__`` calls this)."""
+        if self._ctx and not self._lib.OSMesaMakeCurrent(self._ctx, self._buffer, _GL_UNSIGNED_BYTE, 1, 1):
+            raise OSError("OSMesaMakeCurrent failed")
+        return self
+
+    def __exit__(self, *exc) -> None:
+        # aogpu never nests contexts, so there is no previous one to restore.
+        pass
+
     def load_opengl_function(self, name: str) -> int:
         return self._lib.OSMesaGetProcAddress(name.encode()) or 0
 
