@@ -72,8 +72,9 @@ def check_settings(combine: str, grid: Grid, ctx: Optional[Context] = None, *, n
             f"above the memory budget of {format_bytes(budget)}; lower the resolution or raise the "
             "budget (memory_budget= or AOGPU_MEMORY_BUDGET)"
         )
-    # The shaders index one storage buffer of 8 values per cell; past the device's block size
-    # the GPU silently reads zeros (measured on llvmpipe), and past 2^31 an int index wraps.
+    # The shaders index one storage buffer of 8 values per cell. GL promises access only up
+    # to GL_MAX_SHADER_STORAGE_BLOCK_SIZE (128 MiB on llvmpipe, which in fact computes 192 MiB
+    # correctly; other drivers need not), and past 2^31 values an int index wraps.
     ssbo = ctx.max_storage_block_size
     if need.largest_buffer > ssbo or N_OCTANTS * grid.n_cells >= 2**31:
         max_cells = min(ssbo // (4 * N_OCTANTS), (2**31 - 1) // N_OCTANTS)

@@ -318,7 +318,8 @@ def test_solid_and_empty_grids(ctx, fill):
         np.testing.assert_allclose(swept, ref.sweep(seeds), rtol=0, atol=sweep_tolerance(res))
 
 
-@pytest.mark.parametrize("res", [(256, 1, 1), (1, 256, 1), (1, 1, 256), (256, 8, 8), (8, 8, 256)])
+@pytest.mark.parametrize("res", [(256, 1, 1), (1, 256, 1), (1, 1, 256), (256, 8, 8), (8, 8, 256),
+                                 (256, 256, 1), (2048, 40, 1)])
 def test_long_sweeps_do_not_underflow_badly(ctx, res):
     """A single seed decays by 1/3 per step along a line (C(a,0,0) = a/3) and reaches float32's
     denormals after ~80 cells and zero after ~95. The GPU may flush denormals; what matters is
@@ -338,8 +339,9 @@ def test_long_sweeps_do_not_underflow_badly(ctx, res):
 def test_long_sweep_at_the_storage_limit(ctx):
     """256 x 256 x 64 is the largest grid llvmpipe's 128 MiB storage blocks hold (8 x 4 bytes a
     cell). Octant 7 fills the last eighth of the buffers, so its far corner is the last value
-    the shader reads and writes; above the limit the GPU silently read zeros there, which the
-    bake now refuses. Octants 0 and 7 are checked against the full float64 sweep."""
+    the shader reads and writes. Rows this long also need the sweep split into dispatches:
+    llvmpipe stops any shader loop after 65535 iterations, which left whole rows unwritten
+    (zeros) at 256 x 256 before. Octants 0 and 7 are checked against the full float64 sweep."""
     from aogpu.reference.sweep import COMBINE_FUNCTIONS, sweep_positive
 
     res = (256, 256, 64)
@@ -438,3 +440,21 @@ def test_storage_precision_drift_of_the_evaluated_occlusion(ctx):
     assert np.all(np.isfinite(f16)) and np.all(np.isfinite(u8))
     assert np.abs(f16 - full).max() <= 2e-3
     assert np.abs(u8 - full).max() <= 2e-2
+
+
+@pytest.mark.parametrize("res", [(1, 1, 1), (256, 256, 256), (2048, 2048, 1), (2048, 3, 2048), (7, 300, 5)])
+def test_sweep_chunks_cover_every_diagonal_within_the_loop_limit(res):
+    """The dispatch chunks tile the anti-diagonals 0 .. ny + nz - 2 in order, and no
+    invocation of a chunk runs more loop iterations than llvmpipe's 65535."""
+    from aogpu.sweep import _local_size, diagonal_chunks
+
+    grid = aogpu.grid.Grid.make([[0, 0, 0], [1, 1, 1]], res)
+    nx, ny, nz = res
+    local = _local_size(grid)
+    chunks = diagonal_chunks(grid, local)
+    assert chunks[0][0] == 0 and chunks[-1][1] == ny + nz - 1
+    assert all(a[1] == b[0] for a, b in zip(chunks, chunks[1:]))
+    rows_per_invocation = -(-min(ny, nz) // local)
+    for d0, d1 in chunks:
+        # d loop + zf loop tests + x loop, per invocation
+        assert (d1 - d0) * (1 + rows_per_invocation * (nx + 1) + 1) < 65535
