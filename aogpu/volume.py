@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import os
 import struct
+import tokenize
 import zipfile
 import zlib
 from dataclasses import dataclass, field
@@ -92,7 +93,7 @@ _MAX_META_BYTES = 1 << 20
 #: are never read: only plain dtypes are accepted and the arrays are built with frombuffer.
 _PARSE_ERRORS = (zipfile.BadZipFile, zlib.error, OSError, EOFError, ValueError, KeyError,
                  NotImplementedError, RuntimeError, struct.error, SyntaxError, TypeError,
-                 OverflowError, IndexError, UnicodeDecodeError)
+                 OverflowError, IndexError, UnicodeDecodeError, tokenize.TokenError)
 
 
 def load(path: os.PathLike | str, memory_budget: Optional[object] = None) -> AOVolume:

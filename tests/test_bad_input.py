@@ -374,8 +374,26 @@ def _volume_file_cases(vol, tmp_path: Path) -> list[tuple[str, bytes, str]]:
         ("octants-wrong-shape", _npz_bytes({**_arrays(vol), "octants": vol.octants[:4]}), "shape"),
         ("octants-negative", _npz_bytes({**_arrays(vol), "octants": -vol.octants - 1}), "outside"),
         ("settings-not-object", _npz_bytes(_arrays(vol, settings=[1, 2])), "JSON objects"),
+        ("npy-header-unbalanced", _raw_npz({"meta.npy": _raw_npy("{'descr': '|u1', 'fortran_order': False, 'shape': (3,"),
+                                            "data.npy": _raw_npy("{}")}), "not a readable"),
         ("crc-damaged", _flip_in_member(_npz_bytes(_arrays(vol), compressed=False), "data.npy"), "not a readable"),
     ]
+
+
+def _raw_npy(header: str, payload: bytes = b"") -> bytes:
+    """A .npy version 1.0 file with a hand-written header (found by atheris: an unbalanced
+    header made numpy raise tokenize.TokenError, which the loader did not catch)."""
+    text = header.encode("latin1")
+    text += b" " * (-(len(text) + 11) % 64) + b"\n"
+    return b"\x93NUMPY\x01\x00" + len(text).to_bytes(2, "little") + text + payload
+
+
+def _raw_npz(members: dict) -> bytes:
+    buf = io.BytesIO()
+    with zipfile.ZipFile(buf, "w") as zf:
+        for name, blob in members.items():
+            zf.writestr(name, blob)
+    return buf.getvalue()
 
 
 def _flip_in_member(blob: bytes, member: str) -> bytes:
@@ -397,7 +415,7 @@ VOLUME_CASE_IDS = [
     "resolution-two-values", "resolution-zero", "resolution-float", "resolution-huge",
     "bounds-inverted", "bounds-missing", "data-float64", "data-nan", "data-w-above-1",
     "data-xyz-longer-than-w", "octants-wrong-shape", "octants-negative", "settings-not-object",
-    "crc-damaged",
+    "npy-header-unbalanced", "crc-damaged",
 ]
 
 
