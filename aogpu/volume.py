@@ -201,7 +201,9 @@ def _check_loaded(path: Path, meta: dict, data: np.ndarray, octants: Optional[np
     if not np.all(np.isfinite(data)):
         raise VolumeFileError(f"{path}: data contains NaN or Inf; the file was damaged or edited, re-bake it")
     w = data[..., 3]
-    if w.min() < 0.0 or w.max() > 1.0 or np.any(np.linalg.norm(data[..., :3], axis=-1) > w * (1 + 1e-5) + 1e-6):
+    with np.errstate(over="ignore"):  # a huge edited value overflows to inf, which fails below
+        length = np.linalg.norm(data[..., :3], axis=-1)
+    if w.min() < 0.0 or w.max() > 1.0 or np.any(length > w * (1 + 1e-5) + 1e-6):
         raise VolumeFileError(
             f"{path}: values outside a directed solid angle's range (W in [0,1], |xyz| <= W); "
             "the file was damaged or edited, re-bake it"

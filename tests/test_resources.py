@@ -119,15 +119,21 @@ def check_flat(stats: dict, n: int) -> None:
     # Programs are compiled once per (shader, defines) and then reused.
     assert stats["programs_end"] == stats["programs_warm"]
     # Flat: the mixed bakes average ~0.3 MiB of arrays each, so keeping even a tenth of each
-    # bake's memory over 140+ bakes would exceed this; allocator noise stays well below.
-    growth = stats["rss_max"] - stats["rss_warm"]
-    assert growth < 8 * 2**20, f"RSS grew {growth / 2**20:.1f} MiB after warm-up"
+    # bake's memory over 150+ bakes would exceed 4 MiB at the end. The peak may sit higher
+    # while the allocator holds a large bake's freed arrays (1,000 bakes measured: +6.3 MiB
+    # peak, -1.3 MiB at the end).
+    end_growth = stats["rss_end"] - stats["rss_warm"]
+    peak_growth = stats["rss_max"] - stats["rss_warm"]
+    assert end_growth < 4 * 2**20, f"RSS grew {end_growth / 2**20:.1f} MiB after warm-up"
+    assert peak_growth < 24 * 2**20, f"RSS peaked {peak_growth / 2**20:.1f} MiB above warm-up"
 
 
 def test_bake_many_volumes_no_growth(ctx):
     """200 mixed bakes in CI (the stress run does 1,000)."""
     n = 200
     stats = bake_many(ctx, n, warmup=50)
+    print(f"200 bakes: RSS warm {stats['rss_warm'] / 2**20:.1f} MiB, peak {stats['rss_max'] / 2**20:.1f}, "
+          f"end {stats['rss_end'] / 2**20:.1f}")
     check_flat(stats, n)
 
 
