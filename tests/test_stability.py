@@ -37,7 +37,7 @@ def check_sweep_stage(ctx, seeds: np.ndarray, combine: str) -> None:
     assert_encoded(data, swept)
 
 
-@ci(120)
+@ci(300)
 @given(seeds=coverage_grids(), combine=COMBINES)
 def test_sweep_and_encode_on_random_grids(ctx, seeds, combine):
     check_sweep_stage(ctx, seeds, combine)
@@ -68,7 +68,7 @@ def check_sweep_monotone(ctx, seeds: np.ndarray, extra: np.ndarray, combine: str
     assert np.all(gpu_encode(ctx, high)[..., 3] >= gpu_encode(ctx, low)[..., 3] - sweep_tolerance(res))
 
 
-@ci(60)
+@ci(150)
 @given(seeds=coverage_grids(max_side=14), data=st.data(), combine=COMBINES)
 def test_more_coverage_never_lowers_occlusion(ctx, seeds, data, combine):
     rng = np.random.default_rng(data.draw(st.integers(0, 2**32 - 1)))
@@ -100,7 +100,7 @@ def check_bake(ctx, soup, res, two_sided, combine) -> None:
         "a second bake of the same input is not bit-identical"
 
 
-@ci(80)
+@ci(200)
 @given(data=st.data(), res=resolutions_small, two_sided=st.booleans(), combine=COMBINES)
 def test_random_mesh_bakes_valid_deterministic_and_match_reference(ctx, data, res, two_sided, combine):
     check_bake(ctx, data.draw(lattice_soups(res)), res, two_sided, combine)
@@ -126,7 +126,7 @@ def check_adding_geometry(ctx, soup_a, soup_b, res) -> None:
     assert np.all(ab.W >= a.W - tol), float((a.W - ab.W).max())
 
 
-@ci(50)
+@ci(150)
 @given(data=st.data(), res=resolutions_small)
 def test_adding_geometry_never_lowers_occlusion(ctx, data, res):
     check_adding_geometry(ctx, data.draw(lattice_soups(res)), data.draw(lattice_soups(res)), res)
@@ -177,7 +177,7 @@ def check_mirror(ctx, soup, res, axis: int, two_sided: bool) -> None:
     assert np.all(err <= 2 * encode_tolerance(b.octants))
 
 
-@ci(60)
+@ci(150)
 @given(data=st.data(), res=resolutions_small, axis=st.integers(0, 2), two_sided=st.booleans())
 def test_mirroring_mirrors_the_volume(ctx, data, res, axis, two_sided):
     check_mirror(ctx, data.draw(lattice_soups(res)), res, axis, two_sided)
@@ -191,7 +191,7 @@ def test_mirroring_mirrors_the_volume_stress(ctx, data, res, axis, two_sided):
     check_mirror(ctx, data.draw(lattice_soups(res, 25)), res, axis, two_sided)
 
 
-@ci(50)
+@ci(100)
 @given(data=st.data(), res=resolutions_small,
        shift=st.tuples(st.integers(-4000, 4000), st.integers(-4000, 4000), st.integers(-4000, 4000)))
 def test_translating_by_whole_cells_changes_nothing(ctx, data, res, shift):
