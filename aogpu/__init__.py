@@ -5,8 +5,8 @@ Flow: mesh -> bounds/grid -> voxelise -> sweep -> encode -> AOVolume -> evaluate
 
 __version__ = "0.1.0"
 
-from .errors import (AogpuError, ContextError, GridError, MeshError, OutputError,  # noqa: E402
-                     ShaderError, VolumeFileError)
+from .errors import (AogpuError, ContextError, GPUError, GridError, MeshError,  # noqa: E402
+                     OutputError, ShaderError, VolumeFileError)
 from .gl.context import Context  # noqa: E402
 from .mesh import Mesh, load_mesh  # noqa: E402
 from .grid import Grid, OCTANT_SIGNS  # noqa: E402
@@ -14,7 +14,7 @@ from .volume import AOVolume, load  # noqa: E402
 from .bake import bake  # noqa: E402
 
 __all__ = [
-    "AOVolume", "AogpuError", "Context", "ContextError", "Grid", "GridError", "Mesh", "MeshError",
+    "AOVolume", "AogpuError", "Context", "ContextError", "GPUError", "Grid", "GridError", "Mesh", "MeshError",
     "OCTANT_SIGNS", "OutputError", "ShaderError", "VolumeFileError", "bake", "load", "load_mesh",
     "__version__",
 ]

@@ -12,7 +12,7 @@ from . import __version__
 from .encode import encode, read_volume
 from .gl.context import Context, default_context
 from .grid import COMBINE_MODES, DEFAULT_EPS, N_OCTANTS, Grid, Resolution, grown_bounds, parse_resolution
-from .errors import GridError
+from .errors import GPUError, GridError
 from .memory import estimate_memory, format_bytes, resolve_budget
 from .mesh import Mesh, MeshSource, load_mesh
 from .sweep import combine_define, read_swept, sweep
@@ -92,6 +92,12 @@ def _stage(ctx: Context, timings: dict, name: str) -> Iterator[None]:
     yield
     ctx.gl.finish()  # llvmpipe's timer queries are meaningless; wall clock after finish()
     timings[name] = time.perf_counter() - start
+    # A failed GL call does nothing and says so only here (a too-large dispatch once left a
+    # whole volume zero): refuse to return such output.
+    error = ctx.gl.error
+    if error != "GL_NO_ERROR":
+        raise GPUError(f"the GPU reported {error} in the {name} stage; the volume would be wrong "
+                       "(please report this with `aogpu info`)")
 
 
 def bake(mesh: MeshSource, resolution: Resolution = 32, *, eps: float = DEFAULT_EPS,
@@ -113,6 +119,9 @@ def bake(mesh: MeshSource, resolution: Resolution = 32, *, eps: float = DEFAULT_
     ctx.make_current()
     check_settings(combine, grid, ctx, n_vertices=len(m.vertices), n_faces=len(m.faces),
                    keep_octants=keep_octants, memory_budget=memory_budget)
+    for _ in range(8):  # clear errors left by earlier, unrelated GL calls
+        if ctx.gl.error == "GL_NO_ERROR":
+            break
     timings: dict[str, float] = {}
     resources = []
     try:

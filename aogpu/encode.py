@@ -14,6 +14,21 @@ from .gl.context import Context
 from .grid import Grid
 
 
+#: Work groups GL guarantees on each dispatch axis (GL_MAX_COMPUTE_WORK_GROUP_COUNT).
+MAX_GROUPS_PER_AXIS = 65535
+
+
+def dispatch_2d(groups: int) -> tuple[int, int, int]:
+    """``(x, y, 1)`` work groups covering ``groups`` with no axis above 65535.
+
+    A 1D dispatch of more groups fails with GL_INVALID_VALUE and runs nothing: the encode of a
+    256^3 grid (262144 groups of 64) wrote no texel at all. Shaders flatten the index as
+    ``x + y * num_groups_x * local_size`` and skip the overhang.
+    """
+    x = min(max(groups, 1), MAX_GROUPS_PER_AXIS)
+    return x, -(-groups // x), 1
+
+
 def encode(ctx: Context, grid: Grid, swept: moderngl.Buffer) -> moderngl.Texture3D:
     """Encode into a new RGBA32F 3D texture with LINEAR filtering and CLAMP_TO_EDGE."""
     texture = ctx.gl.texture3d(grid.resolution, 4, dtype="f4")
@@ -23,7 +38,7 @@ def encode(ctx: Context, grid: Grid, swept: moderngl.Buffer) -> moderngl.Texture
     shader["u_res"].value = grid.resolution
     swept.bind_to_storage_buffer(1)
     texture.bind_to_image(0, read=False, write=True)
-    shader.run((grid.n_cells + 63) // 64, 1, 1)
+    shader.run(*dispatch_2d((grid.n_cells + 63) // 64))
     ctx.gl.memory_barrier()
     return texture
 

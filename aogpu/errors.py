@@ -29,3 +29,7 @@ class VolumeFileError(AogpuError):
 
 class OutputError(AogpuError):
     """An output file could not be written."""
+
+
+class GPUError(AogpuError):
+    """The GL driver reported an error while a stage ran (its output can't be trusted)."""

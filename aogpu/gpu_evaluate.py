@@ -5,6 +5,7 @@ from __future__ import annotations
 import moderngl
 import numpy as np
 
+from .encode import dispatch_2d
 from .gl.context import Context
 
 
@@ -24,7 +25,7 @@ def _run(ctx: Context, mode: int, first: np.ndarray, normals: np.ndarray,
             texture.use(0)
             shader["u_volume"].value = 0
         shader["u_count"].value = n
-        shader.run((n + 63) // 64, 1, 1)
+        shader.run(*dispatch_2d((n + 63) // 64))
         ctx.gl.memory_barrier()
         return np.frombuffer(outputs.read(), dtype=np.float32)[:n].copy()
     finally:

@@ -360,6 +360,10 @@ def test_long_sweep_at_the_storage_limit(ctx):
     expected0 = np.flip(sweep_positive(np.flip(seeds[0], axis=(0, 1, 2)).astype(np.float64), fn), axis=(0, 1, 2))
     np.testing.assert_allclose(swept[0], expected0, rtol=0, atol=tol)
     assert swept[7, -1, -1, -1] > 0.1  # the far corner saw the sweep, not a zero read
+    # 4,194,304 cells are 65536 work groups of 64 for the encode: one more than a 1D dispatch
+    # may have. That dispatch failed and left the whole texture zero; it is 2D now.
+    data = gpu_encode(ctx, swept)
+    np.testing.assert_allclose(data[..., 3], swept.mean(axis=0, dtype=np.float64), rtol=0, atol=2.0**-20)
 
 
 # -- engine bit depths ----------------------------------------------------------------------------

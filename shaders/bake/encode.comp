@@ -12,7 +12,9 @@ uniform ivec3 u_res;
 void main()
 {
     int nCells = u_res.x * u_res.y * u_res.z;
-    int cell = int(gl_GlobalInvocationID.x);
+    // Work groups are laid out 2D: one row holds at most 65535 of them (GL's guaranteed
+    // GL_MAX_COMPUTE_WORK_GROUP_COUNT), fewer than a 256^3 grid needs.
+    int cell = int(gl_GlobalInvocationID.x + gl_GlobalInvocationID.y * gl_NumWorkGroups.x * gl_WorkGroupSize.x);
     if (cell >= nCells)
         return;
     float v[8];

@@ -17,7 +17,7 @@ uniform int u_count;
 
 void main()
 {
-    int i = int(gl_GlobalInvocationID.x);
+    int i = int(gl_GlobalInvocationID.x + gl_GlobalInvocationID.y * gl_NumWorkGroups.x * gl_WorkGroupSize.x);
     if (i >= u_count)
         return;
     vec4 a = inputs[2 * i];
