@@ -120,6 +120,7 @@ def voxelize(ctx: Context, grid: Grid, mesh_gpu: MeshUpload, two_sided: bool = F
         vao.render(moderngl.TRIANGLES, vertices=3 * mesh_gpu.n_faces)
         gl.memory_barrier()
     finally:
+        ctx.unbind_framebuffer()
         vao.release()
         fbo.release()
     return Coverage(seeds=seeds, covered=covered)

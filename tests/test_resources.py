@@ -253,3 +253,41 @@ def test_without_gl_the_reference_path_works():
     assert lines[0] == "reference ok"
     assert len(lines) == 3 and all(line.startswith("ContextError: no OpenGL 4.3") for line in lines[1:])
     assert "egl:" in lines[1] and "osmesa:" in lines[1]
+
+
+def test_gl_errors_in_a_stage_raise_and_release(ctx, monkeypatch):
+    """A GL error during a stage (here the stale-framebuffer rebind that every second bake
+    used to trigger in the voxeliser) raises GPUError, and the bake still releases its objects."""
+    bake_module = sys.modules["aogpu.bake"]
+    real_encode = bake_module.encode
+
+    def encode_with_gl_error(c, grid, swept):
+        stale = c.gl.empty_framebuffer((4, 4))
+        stale.use()
+        stale.release()
+        c.gl.empty_framebuffer((4, 4)).release()  # re-binds the deleted one: INVALID_OPERATION
+        return real_encode(c, grid, swept)
+
+    mesh = aogpu.load_mesh(mesh_path("spot"))
+    aogpu.bake(mesh, 8, context=ctx)
+    monkeypatch.setattr(bake_module, "encode", encode_with_gl_error)
+    log = GLObjectLog(ctx.gl)
+    try:
+        with pytest.raises(aogpu.GPUError, match="GL_INVALID_OPERATION in the encode stage"):
+            aogpu.bake(mesh, 8, context=ctx)
+        assert len(log.objects) >= 6 and not log.live()
+    finally:
+        log.restore()
+        ctx.unbind_framebuffer()
+    monkeypatch.undo()
+    for res in (8, 16, (5, 7, 9)):  # consecutive bakes leave no GL error behind
+        aogpu.bake(mesh, res, context=ctx)
+        assert ctx.gl.error == "GL_NO_ERROR"
+
+
+@pytest.mark.parametrize("groups", [1, 65535, 65536, 262144, 2048**3 // 64])
+def test_dispatch_2d_stays_within_the_group_limit(groups):
+    from aogpu.encode import dispatch_2d
+
+    x, y, z = dispatch_2d(groups)
+    assert max(x, y) <= 65535 and z == 1 and x * y >= groups and x * (y - 1) < groups

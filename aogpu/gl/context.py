@@ -71,6 +71,7 @@ class Context:
             )
         self.creation_seconds = time.perf_counter() - start
         self.make_current()
+        self._default_fbo: Any = None
         self._programs: dict[tuple, Any] = {}
         self.compile_seconds: dict[str, float] = {}
 
@@ -124,6 +125,14 @@ class Context:
         if self.released:
             raise ContextError("this aogpu.Context was released; create a new one")
         self.gl.__enter__()
+
+    def unbind_framebuffer(self) -> None:
+        """Bind framebuffer 0. Call before releasing a framebuffer that is bound: moderngl
+        remembers the bound one and re-binds it after creating the next framebuffer, which
+        for a deleted one is GL_INVALID_OPERATION."""
+        if self._default_fbo is None:
+            self._default_fbo = self.gl.detect_framebuffer(0)
+        self._default_fbo.use()
 
     @property
     def released(self) -> bool:
