@@ -11,10 +11,11 @@ import numpy as np
 from . import __version__
 from .encode import encode, read_volume
 from .gl.context import Context, default_context
-from .grid import (DEFAULT_EPS, CellSize, Grid, Longest, Resolution, fitted_grid, grown_bounds,
+from .grid import (DEFAULT_EPS, N_OCTANTS, CellSize, Grid, Longest, Resolution, fitted_grid, grown_bounds,
                    parse_resolution)
 from .cache import BakeCache, bake_key
-from .errors import GridError
+from .errors import GPUError, GridError
+from .memory import estimate_memory, format_bytes, resolve_budget
 from .mesh import Mesh, MeshSource, load_mesh
 from . import sweep as sweep_stage
 from . import voxelize as voxelize_stage
@@ -58,15 +59,40 @@ def bake_settings(mesh: Mesh, grid: Grid, *, eps: float, explicit_bounds: bool, 
     }
 
 
-def check_settings(combine: str, grid: Grid, ctx: Optional[Context] = None) -> None:
+def check_settings(combine: str, grid: Grid, ctx: Optional[Context] = None, *, n_vertices: int = 0,
+                   n_faces: int = 0, keep_octants: bool = False,
+                   memory_budget: Optional[object] = None) -> None:
+    """Refuse, before allocating anything, a bake the device or the memory budget can't hold."""
     combine_define(combine)
-    if ctx is not None:
-        limit = ctx.max_3d_texture_size
-        if max(grid.resolution) > limit:
-            raise GridError(
-                f"resolution {grid.resolution} exceeds this device's largest 3D texture ({limit}); "
-                "use a smaller resolution"
-            )
+    if ctx is None:
+        return
+    limit = ctx.max_3d_texture_size
+    if max(grid.resolution) > limit:
+        raise GridError(
+            f"resolution {grid.resolution} exceeds this device's largest 3D texture ({limit}); "
+            "use a smaller resolution"
+        )
+    need = estimate_memory(grid.resolution, n_vertices, n_faces, keep_octants)
+    budget = resolve_budget(memory_budget)
+    if need.total > budget:
+        raise GridError(
+            f"a bake at {grid.resolution[0]}x{grid.resolution[1]}x{grid.resolution[2]} needs about "
+            f"{format_bytes(need.total)} ({format_bytes(need.device)} GPU + {format_bytes(need.host)} host), "
+            f"above the memory budget of {format_bytes(budget)}; lower the resolution or raise the "
+            "budget (memory_budget= or AOGPU_MEMORY_BUDGET)"
+        )
+    # The shaders index one storage buffer of 8 values per cell. GL promises access only up
+    # to GL_MAX_SHADER_STORAGE_BLOCK_SIZE (128 MiB on llvmpipe, which in fact computes 192 MiB
+    # correctly; other drivers need not), and past 2^31 values an int index wraps.
+    ssbo = ctx.max_storage_block_size
+    if need.largest_buffer > ssbo or N_OCTANTS * grid.n_cells >= 2**31:
+        max_cells = min(ssbo // (4 * N_OCTANTS), (2**31 - 1) // N_OCTANTS)
+        raise GridError(
+            f"a bake at {grid.resolution[0]}x{grid.resolution[1]}x{grid.resolution[2]} needs a "
+            f"{format_bytes(need.largest_buffer)} storage buffer, above this device's limit of "
+            f"{format_bytes(ssbo)} (GL_MAX_SHADER_STORAGE_BLOCK_SIZE); use at most {max_cells} cells "
+            f"(about {int(round(max_cells ** (1 / 3)))}^3)"
+        )
 
 
 @contextmanager
@@ -84,6 +110,12 @@ def _stage(ctx: Context, timings: dict, name: str) -> Iterator[None]:
     timings[name] = time.perf_counter() - start
     if query is not None:
         timings[f"gpu_{name}"] = query.elapsed * 1e-9
+    # A failed GL call does nothing and says so only here (a too-large dispatch once left a
+    # whole volume zero): refuse to return such output.
+    error = ctx.gl.error
+    if error != "GL_NO_ERROR":
+        raise GPUError(f"the GPU reported {error} in the {name} stage; the volume would be wrong "
+                       "(please report this with `aogpu info`)")
 
 
 def bake(mesh: MeshSource, resolution: Resolution = 32, *, eps: float = DEFAULT_EPS,
@@ -91,7 +123,7 @@ def bake(mesh: MeshSource, resolution: Resolution = 32, *, eps: float = DEFAULT_
          combine: str = "willmott", keep_octants: bool = False,
          voxelize_method: Optional[str] = None, sweep_method: Optional[str] = None,
          skip_empty: bool = True, cache: Optional["BakeCache"] = None,
-         context: Optional[Context] = None) -> AOVolume:
+         context: Optional[Context] = None, memory_budget: Optional[object] = None) -> AOVolume:
     """Bake a directional-occlusion volume on the GPU.
 
     ``mesh``: a path, ``trimesh.Trimesh`` or ``(vertices, faces)``. ``resolution``: int or
@@ -102,13 +134,19 @@ def bake(mesh: MeshSource, resolution: Resolution = 32, *, eps: float = DEFAULT_
     ``choose_method`` in :mod:`aogpu.voxelize` and :mod:`aogpu.sweep`). ``skip_empty`` lets
     the sweep skip cells upstream of the mesh's box (identical results). With a
     :class:`~aogpu.cache.BakeCache`, an unchanged mesh and settings return the stored volume
-    (its ``timings`` then hold ``cache_hit``). Returns an :class:`AOVolume` whose
-    ``timings`` hold seconds per stage.
+    (its ``timings`` then hold ``cache_hit``). ``memory_budget`` (bytes, or ``"4G"``;
+    default ``$AOGPU_MEMORY_BUDGET`` else 4 GiB) caps :func:`estimate_memory`. Returns an
+    :class:`AOVolume` whose ``timings`` hold seconds per stage.
     """
     m = load_mesh(mesh)
     grid = make_grid(m, resolution, eps, bounds)
     ctx = context or default_context()
-    check_settings(combine, grid, ctx)
+    ctx.make_current()
+    check_settings(combine, grid, ctx, n_vertices=len(m.vertices), n_faces=len(m.faces),
+                   keep_octants=keep_octants, memory_budget=memory_budget)
+    for _ in range(8):  # clear errors left by earlier, unrelated GL calls
+        if ctx.gl.error == "GL_NO_ERROR":
+            break
     key = bake_key(m, grid, two_sided, combine, keep_octants) if cache is not None else None
     if cache is not None:
         start = time.perf_counter()
@@ -118,7 +156,6 @@ def bake(mesh: MeshSource, resolution: Resolution = 32, *, eps: float = DEFAULT_
             return hit
     methods = (voxelize_stage.choose_method(ctx, voxelize_method), sweep_stage.choose_method(ctx, sweep_method))
     timings: dict[str, float] = {}
-    ctx.make_current()
     data, octants = _run_stages(ctx, grid, m, methods, two_sided, combine, keep_octants, skip_empty, timings)
     timings["total"] = sum(timings[s] for s in STAGES)
     settings = bake_settings(m, grid, eps=eps, explicit_bounds=bounds is not None, two_sided=two_sided,

@@ -78,7 +78,7 @@ def cmd_bake(args: argparse.Namespace) -> int:
         _check_volume_output(Path(args.out), args.encoding)
     ctx = Context(args.backend)
     volume = bake(args.mesh, args.resolution, eps=args.eps, two_sided=args.two_sided,
-                  combine=args.combine, context=ctx)
+                  combine=args.combine, context=ctx, memory_budget=args.memory_budget)
     nx, ny, nz = volume.resolution
     dropped = volume.settings["dropped_faces"]
     line = (f"{Path(args.mesh).name}: {volume.settings['faces']} faces"
@@ -103,6 +103,9 @@ def _check_volume_output(out: Path, encoding: Optional[str]) -> None:
     allowed = FORMATS[suffix][0]
     if encoding is not None and encoding not in allowed:
         raise OutputError(f"{suffix} files hold {' or '.join(allowed)}, not --encoding {encoding}")
+    if not out.parent.is_dir():
+        # Fail before the bake, not after it; atomic_path checks again when writing.
+        raise OutputError(f"cannot write {out}: folder {out.parent} does not exist")
 
 
 def cmd_export(args: argparse.Namespace) -> int:
@@ -282,6 +285,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--combine", default="willmott", help="sweep combine function (willmott, average, max)")
     p.add_argument("-o", "--out", default=None, help="write the volume to OUT.npz, .ktx2, .exr or .raw (+ .json)")
     p.add_argument("--encoding", choices=ENCODING_CHOICES, default=None, help=ENCODING_HELP)
+    p.add_argument("--memory-budget", default=None,
+                   help="refuse bakes needing more memory, e.g. 2G (default $AOGPU_MEMORY_BUDGET, else 4G)")
     p.set_defaults(func=cmd_bake)
 
     p = sub.add_parser("export", help="convert a volume file to another format")

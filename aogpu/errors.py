@@ -33,3 +33,7 @@ class OutputError(AogpuError):
 
 class SceneError(AogpuError):
     """A render scene, camera or model transform is invalid."""
+
+
+class GPUError(AogpuError):
+    """The GL driver reported an error while a stage ran (its output can't be trusted)."""

@@ -8,6 +8,7 @@ import moderngl
 import numpy as np
 
 from .evaluate import FORM_FACTORS
+from .encode import dispatch_2d
 from .gl.context import Context
 
 
@@ -43,7 +44,7 @@ def _run(ctx: Context, mode: int, first: np.ndarray, normals: np.ndarray,
             # moderngl takes matrices column-major: the bytes of the transpose.
             shader["u_worldToVolume"].write(np.asarray(world_to_volume, np.float32).T.tobytes())
         shader["u_count"].value = n
-        shader.run((n + 63) // 64, 1, 1)
+        shader.run(*dispatch_2d((n + 63) // 64))
         ctx.gl.memory_barrier()
         out = np.frombuffer(outputs.read(), dtype=np.float32)[: n * channels].copy()
         return out if channels == 1 else out.reshape(n, channels)

@@ -78,10 +78,10 @@ def parse_resolution(resolution: Resolution) -> tuple[int, int, int]:
     """
     if isinstance(resolution, (bool, np.bool_)):
         raise GridError(f"resolution must be an int or (nx, ny, nz), not {resolution!r}")
+    if isinstance(resolution, (str, bytes)):  # iterable, but "32" is not (3, 2)
+        raise GridError(f"resolution must be an int or (nx, ny, nz) of ints, not the string {resolution!r}")
     if isinstance(resolution, (int, np.integer, float, np.floating)):
         values = [resolution] * 3
-    elif isinstance(resolution, (str, bytes)):
-        raise GridError(f"resolution must be a whole number of cells or (nx, ny, nz), not {resolution!r}")
     else:
         try:
             values = list(resolution)
@@ -125,7 +125,9 @@ def grown_bounds(mesh_lo: np.ndarray, mesh_hi: np.ndarray, eps: float = DEFAULT_
     lo = np.asarray(mesh_lo, dtype=np.float64)
     hi = np.asarray(mesh_hi, dtype=np.float64)
     d = hi - lo
-    grow = np.sqrt(np.array([d[1] * d[2], d[0] * d[2], d[0] * d[1]]) / (4.0 * math.pi * eps))
+    # sqrt(a) * sqrt(b), not sqrt(a * b): the product underflows for meshes below ~1e-160.
+    r = np.sqrt(d)
+    grow = np.array([r[1] * r[2], r[0] * r[2], r[0] * r[1]]) / math.sqrt(4.0 * math.pi * eps)
     return np.stack([lo - grow, hi + grow])
 
 
@@ -143,7 +145,7 @@ def check_bounds(bounds: np.ndarray | Sequence[Sequence[float]]) -> np.ndarray:
         if not b[1, axis] > b[0, axis]:
             what = "empty" if b[1, axis] == b[0, axis] else "inverted"
             raise GridError(
-                f"bounds are {what} on {'xyz'[axis]}: lo={b[0, axis]!r}, hi={b[1, axis]!r}; "
+                f"bounds are {what} on {'xyz'[axis]}: lo={float(b[0, axis])!r}, hi={float(b[1, axis])!r}; "
                 "hi must be greater than lo on every axis"
             )
     return b

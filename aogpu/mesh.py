@@ -16,6 +16,9 @@ from .errors import MeshError
 #: zero-area and is dropped: it covers no sky, and its normal is undefined.
 DEGENERATE_AREA_FRACTION = 1e-14
 
+#: Largest coordinate magnitude accepted: products of two stay far inside float64's range.
+MAX_COORDINATE = 1e150
+
 MeshSource = Union[str, os.PathLike, "trimesh.Trimesh", "trimesh.Scene", tuple, "Mesh"]  # noqa: F821
 
 
@@ -77,6 +80,27 @@ def _from_trimesh(obj: Any, name: str) -> tuple[np.ndarray, np.ndarray]:
     return np.asarray(obj.vertices), np.asarray(obj.faces)
 
 
+def _describe_load_failure(exc: BaseException) -> str:
+    """The most telling first line in an exception chain from trimesh.
+
+    For binary data in a text format trimesh ends in an ImportError of an optional charset
+    detector, which says nothing about the file; the exception it was handling does.
+    """
+    chain = []
+    e: BaseException | None = exc
+    while e is not None and len(chain) < 8:
+        chain.append(e)
+        e = e.__cause__ or e.__context__
+    for e in chain:
+        if isinstance(e, (ImportError, UnicodeDecodeError)):
+            continue
+        text = str(e).strip()
+        return text.splitlines()[0] if text else type(e).__name__
+    if any(isinstance(e, UnicodeDecodeError) for e in chain):
+        return "binary data where text was expected"
+    return type(exc).__name__
+
+
 def _load_file(path: Path) -> tuple[np.ndarray, np.ndarray]:
     import trimesh
 
@@ -89,10 +113,12 @@ def _load_file(path: Path) -> tuple[np.ndarray, np.ndarray]:
             pass
     except OSError as exc:
         raise MeshError(f"cannot read mesh file {path}: {exc.strerror or exc}") from None
+    if path.stat().st_size == 0:
+        raise MeshError(f"mesh file {path} is empty (0 bytes); give a complete mesh file")
     try:
         loaded = trimesh.load(str(path), process=False)
     except Exception as exc:  # trimesh raises many types for bad files
-        msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        msg = _describe_load_failure(exc)
         raise MeshError(
             f"cannot load {path} as a mesh ({msg}); check that it is a complete "
             "OBJ, PLY, STL, OFF or GLB/glTF file"
@@ -166,9 +192,23 @@ def _validate(vertices: Any, faces: Any, name: str) -> Mesh:
             f"{name}: {n_bad} vertices used by faces have NaN or Inf coordinates; "
             "remove or repair them"
         )
-    cross = triangle_cross(v, f)
+    biggest = float(np.abs(used).max())
+    if biggest > MAX_COORDINATE:
+        raise MeshError(
+            f"{name}: coordinates reach {biggest:.3g}, beyond +-{MAX_COORDINATE:.0e} where float64 "
+            "geometry overflows; rescale the mesh"
+        )
+    # Areas relative to the squared box diagonal, on coordinates divided by the box's largest
+    # side, so a mesh at 1e-200 or 1e100 scale neither underflows to "zero area" nor overflows.
+    lo, hi = used.min(axis=0), used.max(axis=0)
+    side = float((hi - lo).max())
+    if side == 0.0:
+        raise MeshError(f"{name}: all {len(f)} triangles have zero area; nothing can occlude")
+    with np.errstate(invalid="ignore", over="ignore"):  # unused non-finite vertices stay unused
+        scaled = (v - lo) / side
+    cross = triangle_cross(scaled, f)
     area2 = np.sqrt(np.einsum("ij,ij->i", cross, cross))
-    diag2 = float(np.sum((used.max(axis=0) - used.min(axis=0)) ** 2))
+    diag2 = float(np.sum(((hi - lo) / side) ** 2))
     keep = area2 > 2.0 * DEGENERATE_AREA_FRACTION * diag2
     if not keep.any():
         raise MeshError(f"{name}: all {len(f)} triangles have zero area; nothing can occlude")

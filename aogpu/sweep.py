@@ -49,6 +49,25 @@ def _local_size(grid: Grid) -> int:
     return size
 
 
+#: Loop iterations one invocation may run per dispatch. llvmpipe (gallivm) stops every loop
+#: of a shader after 65535 iterations in total, silently; this leaves a margin.
+MAX_LOOP_ITERATIONS = 60000
+
+
+def diagonal_chunks(grid: Grid, local_size: int) -> list[tuple[int, int]]:
+    """Ranges ``[d0, d1)`` of anti-diagonals ``y + z = d``, one per dispatch.
+
+    An invocation walks ``ceil(rows / local_size)`` rows of ``nx`` cells per diagonal, plus
+    the loop tests; chunks keep that below :data:`MAX_LOOP_ITERATIONS`.
+    """
+    nx, ny, nz = grid.resolution
+    n_diagonals = ny + nz - 1
+    rows = min(ny, nz)
+    per_diagonal = -(-rows // local_size) * (nx + 1) + 2
+    step = max(1, MAX_LOOP_ITERATIONS // per_diagonal)
+    return [(d, min(d + step, n_diagonals)) for d in range(0, n_diagonals, step)]
+
+
 def choose_method(ctx: Context, method: Optional[str] = None) -> str:
     """``method``, else ``$AOGPU_SWEEP``, else ``"rows"`` on CPU devices, ``"planes"`` on GPUs."""
     chosen = method or os.environ.get("AOGPU_SWEEP") or ("rows" if ctx.is_software else "planes")
@@ -91,7 +110,10 @@ def sweep(ctx: Context, grid: Grid, seeds: moderngl.Buffer, combine: str = "will
     shader["u_occupied_lo"].value = tuple(int(v) for v in box[0])
     shader["u_occupied_hi"].value = tuple(int(v) for v in box[1])
     if method == "rows":
-        shader.run(N_OCTANTS, 1, 1)
+        for d0, d1 in diagonal_chunks(grid, defines["SWEEP_LOCAL_SIZE"]):
+            shader["u_diagonals"].value = (d0, d1)
+            shader.run(N_OCTANTS, 1, 1)
+            ctx.gl.memory_barrier()  # the next chunk reads what this one wrote
     else:
         nx, ny, nz = grid.resolution
         for k in range(nx + ny + nz - 2):

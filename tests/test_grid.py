@@ -38,7 +38,7 @@ def test_parse_resolution_accepts(given, expected):
 
 @pytest.mark.parametrize("bad,pattern", [
     (0, "at least 1"), (-3, "at least 1"), (2.5, "whole number"), ((4, 4), "3 values"),
-    ((4, 0, 4), "on y must be at least 1"), ("32", "whole number"), ((4, 4.5, 4), "whole number"), (True, "int or"),
+    ((4, 0, 4), "on y must be at least 1"), ("32", "not the string"), ((4, 4.5, 4), "whole number"), (True, "int or"),
     (100000, "above the largest"), (None, "int or"),
 ])
 def test_parse_resolution_rejects(bad, pattern):

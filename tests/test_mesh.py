@@ -66,7 +66,7 @@ def test_digest_depends_on_content():
     (lambda p: p, "directory"),
     (lambda p: _write(p / "junk.obj", b"this is not a mesh\n"), "no triangles|not a triangle mesh|cannot load"),
     (lambda p: _write(p / "junk.ply", b"ply\nformat binary_little_endian 1.0\nelement vertex 100\n"), "cannot load"),
-    (lambda p: _write(p / "empty.obj", b""), "no triangles|not a triangle mesh|cannot load"),
+    (lambda p: _write(p / "empty.obj", b""), "is empty"),
     (lambda p: _write(p / "points.obj", b"v 0 0 0\nv 1 0 0\nv 0 1 0\n"), "no triangles|not a triangle mesh"),
 ])
 def test_bad_files(tmp_path, make, pattern):

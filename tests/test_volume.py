@@ -90,7 +90,7 @@ def test_other_version_and_edited_metadata(tmp_path, rng):
     with pytest.raises(VolumeFileError, match="not valid JSON"):
         aogpu.load(path)
     rewrite(path, meta=meta_bytes(dict(good, resolution=[5, 4, 4])), data=vol.data)
-    with pytest.raises(VolumeFileError, match="expected float32"):
+    with pytest.raises(VolumeFileError, match=r"has shape \(3, 4, 5, 4\), expected \(4, 4, 5, 4\)"):
         aogpu.load(path)
     rewrite(path, meta=meta_bytes(dict(good, bounds=[[0, 0, 0], [0, 1, 1]])), data=vol.data)
     with pytest.raises(VolumeFileError, match="invalid bounds"):
@@ -114,7 +114,7 @@ def test_failed_save_leaves_nothing_and_keeps_old_file(tmp_path, rng, monkeypatc
     def explode(*args, **kwargs):
         raise OSError("disk full")
     monkeypatch.setattr(np, "savez_compressed", explode)
-    with pytest.raises(OSError):
+    with pytest.raises(OutputError, match="disk full"):
         vol.save(path)
     assert path.read_bytes() == before
     assert [p.name for p in tmp_path.iterdir()] == ["v.npz"]
@@ -122,8 +122,9 @@ def test_failed_save_leaves_nothing_and_keeps_old_file(tmp_path, rng, monkeypatc
         vol.save(tmp_path / "no" / "such" / "dir.npz")
 
 
-def test_zip_with_extra_members_still_loads(tmp_path, rng):
+def test_zip_with_extra_members_is_refused(tmp_path, rng):
     path = small_volume(rng).save(tmp_path / "v.npz")
     with zipfile.ZipFile(path, "a") as z:
         z.writestr("readme.txt", "extra")
-    assert aogpu.load(path).resolution == (5, 4, 3)
+    with pytest.raises(VolumeFileError, match="unexpected member 'readme.txt'"):
+        aogpu.load(path)

@@ -123,11 +123,11 @@ def parse_metadata(path: Path, text: bytes | str) -> dict[str, Any]:
         if isinstance(text, bytes):
             text = text.decode("utf-8")
         meta = json.loads(text)
-    except (ValueError, UnicodeDecodeError):
+    except (ValueError, UnicodeDecodeError, RecursionError):
         raise VolumeFileError(f"{path}: aogpu metadata is not valid JSON; the file was damaged or edited") from None
     if not isinstance(meta, dict) or meta.get("format") != FORMAT_NAME:
         raise VolumeFileError(f"{path} is not an aogpu volume (format tag missing)")
-    if meta.get("version") != FORMAT_VERSION:
+    if type(meta.get("version")) is not int or meta.get("version") != FORMAT_VERSION:  # True == 1
         raise VolumeFileError(
             f"{path} is aogpu volume format version {meta.get('version')!r}; this aogpu reads "
             f"version {FORMAT_VERSION}: re-export it with this version"

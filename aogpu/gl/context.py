@@ -70,6 +70,8 @@ class Context:
                 + "; ".join(failures)
             )
         self.creation_seconds = time.perf_counter() - start
+        self.make_current()
+        self._default_fbo: Any = None
         self._programs: dict[tuple, Any] = {}
         self.compile_seconds: dict[str, float] = {}
 
@@ -85,6 +87,11 @@ class Context:
     @property
     def max_3d_texture_size(self) -> int:
         return int(self.gl.info["GL_MAX_3D_TEXTURE_SIZE"])
+
+    @property
+    def max_storage_block_size(self) -> int:
+        """GL_MAX_SHADER_STORAGE_BLOCK_SIZE in bytes: the largest buffer one shader block can see."""
+        return int(self.gl.info["GL_MAX_SHADER_STORAGE_BLOCK_SIZE"])
 
     @property
     def is_software(self) -> bool:
@@ -113,17 +120,35 @@ class Context:
         return self._timer
 
     def make_current(self) -> None:
-        """Make this context current and leave it so (cheap when it already is).
+        """Make this GL context the thread's current one.
 
-        Needed only when one process holds several contexts: Mesa's EGL and OSMesa share one
-        dispatch table. moderngl's ``with ctx:`` would restore "no context" on exit.
+        GL calls go to whichever context is current, not to the one a moderngl object came
+        from: with two contexts in a process, work on one while the other is current lands in
+        the wrong context, and releasing a context leaves none current (later calls then
+        silently do nothing; both measured on EGL/llvmpipe). Every aogpu entry point that
+        touches the GPU calls this first.
         """
+        if self.released:
+            raise ContextError("this aogpu.Context was released; create a new one")
         self.gl.__enter__()
+
+    def unbind_framebuffer(self) -> None:
+        """Bind framebuffer 0. Call before releasing a framebuffer that is bound: moderngl
+        remembers the bound one and re-binds it after creating the next framebuffer, which
+        for a deleted one is GL_INVALID_OPERATION."""
+        if self._default_fbo is None:
+            self._default_fbo = self.gl.detect_framebuffer(0)
+        self._default_fbo.use()
+
+    @property
+    def released(self) -> bool:
+        return isinstance(self.gl.mglo, moderngl.InvalidObject)
 
     # -- programs -------------------------------------------------------------------------
     def compute(self, name: str, defines: Optional[Mapping[str, object]] = None) -> moderngl.ComputeShader:
         """A compiled compute shader from ``shaders/NAME``, cached per defines."""
         key = ("compute", name, tuple(sorted((defines or {}).items())))
+        self.make_current()
         if key not in self._programs:
             source = build_source(name, defines)
             self._programs[key] = self._compile(name, lambda: self.gl.compute_shader(source))
@@ -133,6 +158,7 @@ class Context:
                 defines: Optional[Mapping[str, object]] = None) -> moderngl.Program:
         """A compiled render program from ``shaders/`` stage files, cached per defines."""
         key = ("program", vertex, fragment, geometry, tuple(sorted((defines or {}).items())))
+        self.make_current()
         if key not in self._programs:
             sources = dict(
                 vertex_shader=build_source(vertex, defines),
@@ -155,6 +181,9 @@ class Context:
 
     def release(self) -> None:
         """Release every program and the context itself."""
+        if self.released:
+            return
+        self.make_current()  # delete the programs in this context, not in whichever is current
         for prog in self._programs.values():
             prog.release()
         self._programs.clear()

@@ -65,14 +65,14 @@ class OSMesaLoader:
             raise OSError("OSMesaMakeCurrent failed")
 
     def __enter__(self) -> "OSMesaLoader":
-        # Mesa's EGL and OSMesa share one dispatch table, so a process holding both kinds of
-        # context must make this one current before each use (moderngl's `with ctx:`).
-        self._lib.OSMesaMakeCurrent(self._ctx, self._buffer, _GL_UNSIGNED_BYTE, 1, 1)
+        """Make this context current (moderngl's ``Context.__enter__`` calls this)."""
+        if self._ctx and not self._lib.OSMesaMakeCurrent(self._ctx, self._buffer, _GL_UNSIGNED_BYTE, 1, 1):
+            raise OSError("OSMesaMakeCurrent failed")
         return self
 
     def __exit__(self, *exc) -> None:
-        # Nothing to restore: every aogpu entry point enters its own context first.
-        return None
+        # aogpu never nests contexts, so there is no previous one to restore.
+        pass
 
     def load_opengl_function(self, name: str) -> int:
         return self._lib.OSMesaGetProcAddress(name.encode()) or 0

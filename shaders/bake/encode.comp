@@ -12,15 +12,32 @@ uniform ivec3 u_res;
 void main()
 {
     int nCells = u_res.x * u_res.y * u_res.z;
-    int cell = int(gl_GlobalInvocationID.x);
+    // Work groups are laid out 2D: one row holds at most 65535 of them (GL's guaranteed
+    // GL_MAX_COMPUTE_WORK_GROUP_COUNT), fewer than a 256^3 grid needs.
+    int cell = int(gl_GlobalInvocationID.x + gl_GlobalInvocationID.y * gl_NumWorkGroups.x * gl_WorkGroupSize.x);
     if (cell >= nCells)
         return;
+    float v[8];
     float total = 0.0;
-    vec3 d = vec3(0.0);
     for (int o = 0; o < 8; ++o) {
-        float v = swept[o * nCells + cell];
-        total += v;
-        d -= v * aoOctantSign(o);
+        v[o] = swept[o * nCells + cell];
+        total += v[o];
+    }
+    // D_axis = sum of v over octants with s_axis = -1 minus those with s_axis = +1, taken as
+    // differences of opposite pairs first. Inside solids the 8 values are nearly equal; each
+    // difference is then exact (Sterbenz), so D keeps its relative precision where it is
+    // small. Summing v_o * -s_o directly left rounding of order ulp(1) in D, which the
+    // division by max(|D|, AO_DIRECTION_EPSILON) below amplified up to 1e4-fold (measured:
+    // 8e-4 error in xyz for a nearly solid cell).
+    vec3 d;
+    for (int axis = 0; axis < 3; ++axis) {
+        int bit = 1 << axis;
+        float sum = 0.0;
+        for (int o = 0; o < 8; ++o) {
+            if ((o & bit) == 0)
+                sum += v[o] - v[o | bit];
+        }
+        d[axis] = sum;
     }
     float w = total * 0.125;
     float len = length(d);

@@ -9,6 +9,11 @@
 #endif
 layout(local_size_x = SWEEP_LOCAL_SIZE) in;
 
+// Anti-diagonals d in [x, y) run in this dispatch. aogpu.sweep splits the sweep into several
+// dispatches so no invocation loops more than llvmpipe's limit of 65535 iterations (beyond
+// it the loops silently stop: measured at 256 x 256 x 1, where whole rows stayed unwritten).
+uniform ivec2 u_diagonals;
+
 void main()
 {
     int o = int(gl_WorkGroupID.x);
@@ -17,7 +22,7 @@ void main()
     ivec3 first = firstCell(s);
     if (u_occupied_hi.x < u_occupied_lo.x)
         return;  // empty box: nothing to compute
-    for (int d = first.y + first.z; d <= ny + nz - 2; ++d) {
+    for (int d = max(u_diagonals.x, first.y + first.z); d < u_diagonals.y; ++d) {
         int zFirst = max(first.z, d - (ny - 1));
         int zLast = min(d - first.y, nz - 1);
         for (int zf = zFirst + int(gl_LocalInvocationID.x); zf <= zLast; zf += SWEEP_LOCAL_SIZE) {
