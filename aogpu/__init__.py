@@ -13,6 +13,7 @@ from .grid import CellSize, Grid, Longest, OCTANT_SIGNS  # noqa: E402
 from .volume import AOVolume, load  # noqa: E402
 from .cache import BakeCache  # noqa: E402
 from .bake import bake  # noqa: E402
+from . import reference  # noqa: E402,F401  (aogpu.reference.bake, the numpy mirror)
 
 __all__ = [
     "AOVolume", "AogpuError", "BakeCache", "CellSize", "Context", "ContextError", "GPUError", "Grid",
