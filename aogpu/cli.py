@@ -325,7 +325,34 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--volume", default=None, metavar="NPZ", help="use a volume saved by aogpu bake instead of baking")
     _add_view_options(p)
     p.set_defaults(func=cmd_render)
+    _add_view_command(sub)
     return parser
+
+
+def cmd_view(args: argparse.Namespace) -> int:
+    from .viewer.app import run
+
+    return run(args.meshes, size=args.size, window=args.window, up=args.up, resolution=args.resolution,
+               screenshot_dir=args.screenshots, frames=args.frames, log=args.log, help_on=not args.no_help)
+
+
+def _add_view_command(sub) -> None:
+    from .render.transforms import UP_AXES
+    from .viewer.state import RESOLUTIONS
+
+    p = sub.add_parser("view", help="real-time viewer: orbit, toggle AO, move objects, re-bake live "
+                                    "(needs the [viewer] extra and a display, or --window headless)")
+    p.add_argument("meshes", nargs="+", metavar="MESH", help="mesh files, placed side by side")
+    p.add_argument("--size", type=_image_size, default=(1280, 720), metavar="WxH", help="window size (default 1280x720)")
+    p.add_argument("--window", choices=("pyglet", "glfw", "headless"), default="pyglet",
+                   help="moderngl-window backend (default pyglet; headless draws on EGL with no display)")
+    p.add_argument("--up", choices=("auto",) + UP_AXES, default="auto", help="mesh axis that points up (default auto)")
+    p.add_argument("-r", "--resolution", type=int, choices=RESOLUTIONS, default=32, help="start resolution (default 32)")
+    p.add_argument("--screenshots", default=".", metavar="DIR", help="folder the P key writes PNGs to (default .)")
+    p.add_argument("--frames", type=int, default=0, help="quit after this many frames (default 0: when closed)")
+    p.add_argument("--log", default=None, metavar="JSONL", help="write one JSON line per frame (timings)")
+    p.add_argument("--no-help", action="store_true", help="start with the key help hidden")
+    p.set_defaults(func=cmd_view)
 
 
 def main(argv: Optional[Sequence[str]] = None) -> int:

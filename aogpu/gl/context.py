@@ -73,6 +73,24 @@ class Context:
         self._programs: dict[tuple, Any] = {}
         self.compile_seconds: dict[str, float] = {}
 
+    @classmethod
+    def wrap(cls, gl: moderngl.Context) -> "Context":
+        """A Context around an existing moderngl context (a window's), which stays its
+        owner's: :meth:`release` frees the cached programs but not ``gl`` itself. Raises
+        :class:`ContextError` below OpenGL 4.3 (bakes need compute shaders)."""
+        if gl.version_code < REQUIRED_GL:
+            raise ContextError(
+                f"the window's OpenGL context is {gl.version_code // 100}.{gl.version_code % 100 // 10}; "
+                f"aogpu needs {REQUIRED_GL // 100}.{REQUIRED_GL % 100 // 10} (ask the window for gl_version=(4, 3))"
+            )
+        self = cls.__new__(cls)
+        self.gl, self._loader, self._owns_gl = gl, None, False
+        self.backend = "window"
+        self.creation_seconds = 0.0
+        self._programs = {}
+        self.compile_seconds = {}
+        return self
+
     # -- device facts -------------------------------------------------------------------
     @property
     def renderer(self) -> str:
@@ -152,7 +170,8 @@ class Context:
         for prog in self._programs.values():
             prog.release()
         self._programs.clear()
-        self.gl.release()
+        if getattr(self, "_owns_gl", True):
+            self.gl.release()
         if self._loader is not None:
             self._loader.release()
             self._loader = None

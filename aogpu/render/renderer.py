@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import hashlib
 import time
+import weakref
 from typing import Optional
 
 import moderngl
@@ -36,9 +37,15 @@ MAX_SIZE = 8192
 
 class Renderer:
     """Draws scenes at ``size`` = (width, height) pixels. Keeps its GL buffers and textures
-    per mesh and per volume, so re-rendering a moved object re-uploads nothing."""
+    per mesh and per volume, so re-rendering a moved object re-uploads nothing.
 
-    def __init__(self, size: tuple[int, int], context: Optional[Context] = None) -> None:
+    ``reuse_by_identity=True`` finds a volume's texture by the identity of its ``data`` array
+    instead of hashing the contents every draw (32 MB per 128^3 volume): for callers such as
+    the viewer that never edit a volume's data in place (a re-bake is a new array).
+    """
+
+    def __init__(self, size: tuple[int, int], context: Optional[Context] = None,
+                 reuse_by_identity: bool = False) -> None:
         width, height = (int(v) for v in size)
         if not (1 <= width <= MAX_SIZE and 1 <= height <= MAX_SIZE):
             raise SceneError(f"image size must be within 1..{MAX_SIZE} per side, got {width}x{height}")
@@ -51,6 +58,8 @@ class Renderer:
         self._meshes: dict[str, tuple] = {}
         self._textures: dict[str, moderngl.Texture3D] = {}
         self._ground = None
+        self._reuse_by_identity = reuse_by_identity
+        self._keys_by_id: dict[int, tuple] = {}   # id(data) -> (weakref(data), texture key)
 
     # -- resources -------------------------------------------------------------------------
     def _mesh_buffer(self, mesh: Mesh) -> moderngl.Buffer:
@@ -69,12 +78,35 @@ class Renderer:
             self._ground = (self.ctx.gl.buffer(quad.tobytes()), 6)
         return self._ground
 
-    def _texture(self, volume: AOVolume) -> moderngl.Texture3D:
+    def _texture_key(self, volume: AOVolume) -> str:
+        if self._reuse_by_identity:
+            known = self._keys_by_id.get(id(volume.data))
+            if known is not None and known[0]() is volume.data:
+                return known[1]
         data = np.ascontiguousarray(volume.data, dtype=np.float32)
         key = hashlib.sha1(data.tobytes()).hexdigest() + str(data.shape)
+        if self._reuse_by_identity:
+            self._keys_by_id[id(volume.data)] = (weakref.ref(volume.data), key)
+        return key
+
+    def _texture(self, volume: AOVolume) -> moderngl.Texture3D:
+        key = self._texture_key(volume)
         if key not in self._textures:
-            self._textures[key] = volume_texture(self.ctx, data)
+            self._textures[key] = volume_texture(self.ctx, np.ascontiguousarray(volume.data, dtype=np.float32))
         return self._textures[key]
+
+    def texture(self, volume: AOVolume) -> moderngl.Texture3D:
+        """The RGBA32F 3D texture ``draw`` samples for ``volume`` (uploaded once, then kept)."""
+        return self._texture(volume)
+
+    def release_volume(self, volume: AOVolume) -> None:
+        """Free ``volume``'s texture now (a viewer re-baking often would otherwise keep every
+        texture it ever drew); drawing the volume again uploads it again."""
+        key = self._texture_key(volume)
+        tex = self._textures.pop(key, None)
+        if tex is not None:
+            tex.release()
+        self._keys_by_id.pop(id(volume.data), None)
 
     def program(self, n_volumes: int, output: str = "shaded", form_factor: str = "exact") -> moderngl.Program:
         """The compiled scene program for ``n_volumes`` volumes (0 = the plain pass)."""
@@ -88,22 +120,29 @@ class Renderer:
 
     # -- drawing -----------------------------------------------------------------------------
     def draw(self, scene: Scene, ao: bool = True, output: str = "shaded", form_factor: str = "exact",
-             ao_strength: float = 1.0) -> None:
+             ao_strength: float = 1.0, target: Optional[moderngl.Framebuffer] = None,
+             viewport: Optional[tuple[int, int, int, int]] = None) -> None:
         """Draw ``scene`` into the framebuffer (no readback). ``ao=False`` uses the plain pass:
-        the same shading with no AO code compiled in."""
+        the same shading with no AO code compiled in. ``target`` draws into another
+        framebuffer instead (a window's), within ``viewport`` = (x, y, width, height) pixels
+        (default: all of ``target``); only that rectangle is cleared."""
         volumes = scene.volumes if ao else []
         if len(volumes) > MAX_VOLUMES:
             raise SceneError(f"at most {MAX_VOLUMES} AO volumes per scene, got {len(volumes)}")
         prog = self.program(len(volumes), output, form_factor)
         gl = self.ctx.gl
-        self.fbo.use()
+        fbo = self.fbo if target is None else target
+        if viewport is None:
+            viewport = (0, 0) + tuple(fbo.size) if target is not None else (0, 0) + self.size
+        fbo.use()
+        fbo.viewport = viewport
         bg = scene.background
-        self.fbo.clear(*(bg if output == "shaded" else (1.0, 1.0, 1.0) if output == "ao" else (0.0,) * 3),
-                       0.0 if output == "data" else 1.0, depth=1.0)
+        fbo.clear(*(bg if output == "shaded" else (1.0, 1.0, 1.0) if output == "ao" else (0.0,) * 3),
+                  0.0 if output == "data" else 1.0, depth=1.0, viewport=viewport)
         gl.enable(moderngl.DEPTH_TEST)
         gl.disable(moderngl.CULL_FACE)  # open meshes and one-sided leaves show both sides
 
-        width, height = self.size
+        width, height = viewport[2], viewport[3]
         view_proj = scene.camera.projection(width / height) @ scene.camera.view()
         self._set(prog, "u_viewProjection", gl_bytes(view_proj))
         self._set(prog, "u_ambient", tuple(float(v) for v in scene.lights.ambient))

@@ -1,0 +1,10 @@
+#version 410 core
+// aogpu viewer: flat colour, display-encoded.
+
+in vec3 v_color;
+out vec4 out_color;
+
+void main()
+{
+    out_color = vec4(v_color, 1.0);
+}
