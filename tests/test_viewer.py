@@ -234,7 +234,8 @@ def _frame(viewer, state, text=None) -> np.ndarray:
 def _offscreen(ctx, state) -> np.ndarray:
     ctx.make_current()
     with Renderer(SIZE, ctx) as r:
-        return to_uint8(r.render(state.scene(), ao=state.ao, output=state.render_output()))
+        return to_uint8(r.render(state.scene(), ao=state.ao, output=state.render_output(),
+                                 form_factor=state.form_factor))
 
 
 def _box_mask(state, dilate: int = 3) -> np.ndarray:
@@ -262,22 +263,25 @@ def plant_state(viewer):
     s = ViewerState(baker, coverage)
     assert s.load_mesh(mesh_path("plant2"))
     s.process()
-    s.zoom(2.5)          # far enough that the volume's box leaves most of the frame alone
+    s.zoom(2.0)          # far enough that the volume's box leaves most of the frame alone
     return s
 
 
-@pytest.mark.parametrize("mode", ["ao", "no-ao", "ao-term"])
+@pytest.mark.parametrize("mode", ["ao", "no-ao", "ao-term", "ao-fast"])
 def test_frame_matches_offscreen_renderer(viewer, ctx, plant_state, mode):
     s = plant_state
     s.ao, s.ao_only = mode != "no-ao", mode == "ao-term"
+    if mode == "ao-fast":
+        s.toggle_form_factor()
     try:
         frame = _frame(viewer, s)
         ref = _offscreen(ctx, s)
     finally:
-        s.ao, s.ao_only = True, False
+        s.ao, s.ao_only, s.form_factor = True, False, "exact"
     diff = np.abs(frame.astype(int) - ref.astype(int))
     assert diff.max() <= 1, f"{mode}: window frame differs from the offscreen image by up to {diff.max()}"
-    assert frame.std() > 5                               # a real picture, not a clear colour
+    object_pixels = np.abs(frame.astype(int) - np.median(frame, axis=(0, 1))).max(axis=2) > 20
+    assert object_pixels.mean() > 0.005                  # the plant is in the picture
 
 
 def test_ao_changes_the_frame(viewer, plant_state):

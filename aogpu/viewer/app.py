@@ -7,6 +7,7 @@ pyglet or glfw).
 from __future__ import annotations
 
 import json
+import os
 import time
 from pathlib import Path
 from typing import Callable, Optional, Sequence
@@ -64,7 +65,7 @@ def panel_lines(state: ViewerState, frame_seconds: Optional[float]) -> list[tupl
     lines += [(t, ERROR if is_error else DIM) for t, is_error in state.current_messages()]
     if state.show_help:
         lines.append(("", WHITE))
-        lines += [(f"{k:<28} {v}", DIM) for k, v in KEY_HELP]
+        lines += [(f"{k}\t{v}", DIM) for k, v in KEY_HELP]
     else:
         lines.append(("H: key help", DIM))
     return lines
@@ -84,6 +85,9 @@ def save_png(image: np.ndarray, path: Path) -> Path:
 
     with atomic_path(path, suffix=".png") as tmp:
         Image.fromarray(image).save(tmp, format="PNG")
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)    # a picture, not a secret: the usual file mode
     return path
 
 
@@ -94,7 +98,7 @@ class KeyMap:
         s = state
         step = 0.05
         self.actions: dict = {
-            keys.A: s.toggle_ao, keys.T: s.toggle_ao_only, keys.B: s.toggle_box, keys.V: s.toggle_coverage,
+            keys.A: s.toggle_ao, keys.T: s.toggle_ao_only, keys.K: s.toggle_form_factor, keys.B: s.toggle_box, keys.V: s.toggle_coverage,
             keys.S: s.cycle_slice, keys.X: s.cycle_slice_axis, keys.O: s.next_octant,
             keys.COMMA: lambda: s.move_slice(-step), keys.PERIOD: lambda: s.move_slice(step),
             keys.M: s.toggle_slice_motion,
@@ -211,7 +215,7 @@ def run(meshes: Sequence[str], size: tuple[int, int] = (1280, 720), window: str 
             baking = state.needs_bake
             state.process()
             if state.show_text and (text is None or baking or now - text_at > TEXT_REFRESH):
-                text, text_at = text_panel(panel_lines(state, frame_avg), size=13), now
+                text, text_at = text_panel(panel_lines(state, frame_avg), size=12), now
             viewport = (0, 0) + tuple(wnd.buffer_size)
             draw.draw(state, wnd.fbo, viewport, text if state.show_text else None)
             if state.screenshot_requested:

@@ -108,7 +108,7 @@ class OrbitView:
     radius: float = 1.0
     azimuth: float = 35.0
     elevation: float = 22.0
-    distance: float = 1.0
+    distance: float = 1.25
     fov_y: float = 35.0
 
     def camera(self) -> Camera:
@@ -141,6 +141,7 @@ class ViewerState:
         self.view = OrbitView()
         self.ao = True
         self.ao_only = False
+        self.form_factor = "exact"        # the library's AO_FORM_FACTOR: exact or fast
         self.show_box = False
         self.slice_mode = "off"
         self.slice_axis = "x"
@@ -261,6 +262,10 @@ class ViewerState:
 
     def toggle_ao_only(self) -> None:
         self.ao_only = not self.ao_only
+
+    def toggle_form_factor(self) -> None:
+        """Exact (Snyder's clipped cap) or fast (within 0.0136 of it) form factor."""
+        self.form_factor = "fast" if self.form_factor == "exact" else "exact"
 
     def toggle_box(self) -> None:
         self.show_box = not self.show_box
@@ -548,7 +553,8 @@ class ViewerState:
         lines = []
         if frame_seconds is not None:
             lines.append(f"frame {frame_seconds * 1e3:.1f} ms ({1.0 / max(frame_seconds, 1e-9):.0f} fps)"
-                         f"  AO {'on' if self.ao else 'off'}{'  [AO term]' if self.ao_only else ''}")
+                         f"  AO {'on' if self.ao else 'off'}{'  [AO term]' if self.ao_only else ''}"
+                         f"  form factor {self.form_factor}")
         lines.append(f"bake: {self.settings.describe()}")
         if self.last_bake is not None:
             t = self.last_bake["timings"]
@@ -577,7 +583,7 @@ KEY_HELP = (
     ("drag (left)", "orbit; on an object: move it over the ground"),
     ("drag (right/middle), scroll", "pan, zoom"),
     ("Tab / arrows / Q E", "select next / move selected / turn selected"),
-    ("A / T", "AO on-off / AO term only"),
+    ("A / T / K", "AO on-off / AO term only / form factor exact-fast"),
     ("B / V", "volume box / voxelised coverage"),
     ("S / X / O", "slice: off-W-direction-octant / axis / next octant"),
     (", . / M", "move slice / slice moves by itself"),
