@@ -388,3 +388,29 @@ def test_text_panel_stays_in_its_corner(viewer, ctx, plant_state):
     ys, xs = np.nonzero(changed)
     assert len(ys) > 500
     assert ys.max() < 8 + h and xs.max() < 8 + w and ys.min() >= 8 and xs.min() >= 8
+
+
+def test_cli_view_headless_runs_frames_and_survives_a_bad_mesh(tmp_path):
+    pytest.importorskip("moderngl_window")
+    import json
+
+    from aogpu.cli import main
+
+    log = tmp_path / "frames.jsonl"
+    rc = main(["view", str(mesh_path("teapot")), str(tmp_path / "missing.obj"), "--window", "headless",
+               "--size", "320x240", "--frames", "4", "--log", str(log), "-r", "16"])
+    assert rc == 0
+    frames = [json.loads(x) for x in log.read_text().splitlines()]
+    assert len(frames) == 4
+    assert frames[0]["latency"] is not None and frames[0]["settings"].startswith("16^3")
+    assert frames[0]["renderer"] and "renderer" not in frames[1]
+    assert set(frames[0]["bake"]) >= {"voxelize", "sweep", "encode"}
+
+
+def test_cli_view_rejects_bad_options(capsys):
+    from aogpu.cli import main
+
+    with pytest.raises(SystemExit) as exc:
+        main(["view", str(mesh_path("teapot")), "-r", "48"])
+    assert exc.value.code == 2
+    assert "invalid choice" in capsys.readouterr().err

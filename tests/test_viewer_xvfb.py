@@ -23,6 +23,8 @@ from conftest import mesh_path
 pytestmark = pytest.mark.xvfb
 
 SIZE = (1280, 720)
+#: Rows below the text panel with the key help hidden (about 9 lines of 16 pixels).
+PANEL_BOTTOM = 240
 
 
 def _need(tool: str, package: str) -> str:
@@ -116,14 +118,14 @@ class Viewer:
         return own, screen
 
     def screen_matches(self, own: np.ndarray, tries: int = 10) -> float:
-        """Smallest fraction of pixels differing between ``own`` and grabs of the X screen
-        (a grab may land on a frame whose text panel has been redrawn)."""
+        """Smallest fraction of pixels differing between ``own`` and grabs of the X screen,
+        below the text panel (which shows "screenshot PATH" only from the next frame on)."""
         from PIL import ImageGrab
 
         best = 1.0
         for _ in range(tries):
             screen = np.asarray(ImageGrab.grab(xdisplay=self.display).convert("RGB"))
-            best = min(best, _differs(own, screen))
+            best = min(best, _differs(own[PANEL_BOTTOM:], screen[PANEL_BOTTOM:]))
             if best < 0.002:
                 break
             time.sleep(0.1)
@@ -158,7 +160,7 @@ def test_view_plant2_in_xvfb(display, tmp_path):
         _not_blank(on)
         _not_blank(screen_on)
         # The X screen shows what the viewer drew (the frame-time text may have changed since).
-        assert v.screen_matches(on) < 0.02
+        assert v.screen_matches(on) < 0.002
         assert v.key("a")["ao"] is False
         off, screen_off = v.screenshot()
         assert _differs(on, off) > 0.005 and _differs(screen_on, screen_off) > 0.005

@@ -87,7 +87,7 @@ def run(mesh: str, size: tuple[int, int], frames: int, repeats: int) -> str:
         return [x["seconds"] for x in f[start + 5:start + 5 + n]]      # skip frames near the key
 
     try:
-        _wait(log, viewer, lambda f: len(f) >= 10)
+        renderer = _wait(log, viewer, lambda f: len(f) >= 10)[0].get("renderer", "?")
         win = subprocess.run([xdotool, "search", "--sync", "--name", "aogpu view"], env=env, check=True,
                              capture_output=True, text=True, timeout=30).stdout.split()[0]
         subprocess.run([xdotool, "windowfocus", "--sync", win], env=env, check=True, timeout=30)
@@ -105,13 +105,6 @@ def run(mesh: str, size: tuple[int, int], frames: int, repeats: int) -> str:
                 hit = next(x for x in f[start:] if x["latency"] is not None)
                 latency[n].append(hit["latency"])
                 bake[n].append(hit["bake"]["total"])
-        try:
-            import moderngl
-            ctx = moderngl.create_standalone_context(backend="egl")
-            renderer = ctx.info["GL_RENDERER"]
-            ctx.release()
-        except Exception:
-            pass
     finally:
         if viewer.poll() is None:
             subprocess.run([xdotool, "key", "Escape"], env=env, timeout=30)
@@ -124,7 +117,7 @@ def run(mesh: str, size: tuple[int, int], frames: int, repeats: int) -> str:
 
     med = statistics.median
     lines = [f"aogpu view {Path(mesh).name} at {size[0]}x{size[1]} under Xvfb | GL_RENDERER {renderer} "
-             f"(EGL probe; the window's GLX context is the same Mesa driver)",
+             "(the window's context)",
              "| what | median ms | min ms | max ms | n |", "|---|---|---|---|---|"]
     for name, xs in (("frame, AO on", on), ("frame, AO off", off)):
         lines.append(f"| {name} | {med(xs) * 1e3:.1f} | {min(xs) * 1e3:.1f} | {max(xs) * 1e3:.1f} | {len(xs)} |")

@@ -232,7 +232,8 @@ def run(meshes: Sequence[str], size: tuple[int, int] = (1280, 720), window: str 
                 latency = state.presented()
             count += 1
             if log_file is not None:
-                log_file.write(json.dumps({"frame": count, "seconds": dt, "ao": state.ao,
+                first = {"renderer": ctx.renderer, "window": window} if count == 1 else {}
+                log_file.write(json.dumps({**first, "frame": count, "seconds": dt, "ao": state.ao,
                                            "ao_only": state.ao_only, "slice": state.slice_mode,
                                            "coverage": state.show_coverage, "settings": state.settings.describe(),
                                            "latency": latency,
