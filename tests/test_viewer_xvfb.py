@@ -131,6 +131,18 @@ class Viewer:
             time.sleep(0.1)
         return best
 
+    def drag(self, start: tuple[int, int], end: tuple[int, int], steps: int = 6) -> None:
+        """Left-button drag from ``start`` to ``end`` (window pixels), in a few moves."""
+        self._xdo("mousemove", "--window", self.window, str(start[0]), str(start[1]))
+        self._xdo("mousedown", "1")
+        for i in range(1, steps + 1):
+            x = start[0] + (end[0] - start[0]) * i // steps
+            y = start[1] + (end[1] - start[1]) * i // steps
+            self._xdo("mousemove", "--window", self.window, str(x), str(y))
+            n = len(self.frames())
+            self.wait(lambda f: len(f) > n, "a frame during the drag")
+        self._xdo("mouseup", "1")
+
     def close(self) -> int:
         if self.proc.poll() is None:
             self._xdo("key", "Escape")
@@ -172,6 +184,15 @@ def test_view_plant2_in_xvfb(display, tmp_path):
         assert v.key("s")["slice"] == "W"
         sliced, _ = v.screenshot()
         assert _differs(box, sliced) > 0.01
+        # Drag the plant (under the screen centre, where the camera looks) to the right.
+        before = v.frames()[-1]["positions"][0]
+        n = len(v.frames())
+        v.drag((SIZE[0] // 2, SIZE[1] // 2), (SIZE[0] // 2 + 150, SIZE[1] // 2))
+        f = v.wait(lambda f: len(f) >= n + 3 and f[-1]["positions"][0] != before, "the plant to move")
+        assert f[-1]["positions"][0][0] > before[0] + 0.1            # right on screen is +x here
+        assert all(x["latency"] is None for x in f[n:])               # moved, not re-baked
+        moved, _ = v.screenshot()
+        assert _differs(sliced, moved) > 0.01
         v.key("3", settle_frames=1)
         last = v.wait(lambda f: any(x["latency"] is not None and x["settings"].startswith("64^3") for x in f),
                       "the 64^3 re-bake on screen")[-1]

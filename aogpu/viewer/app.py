@@ -236,7 +236,9 @@ def run(meshes: Sequence[str], size: tuple[int, int] = (1280, 720), window: str 
                 log_file.write(json.dumps({**first, "frame": count, "seconds": dt, "ao": state.ao,
                                            "ao_only": state.ao_only, "slice": state.slice_mode,
                                            "coverage": state.show_coverage, "settings": state.settings.describe(),
-                                           "latency": latency,
+                                           "latency": latency, "selected": state.selected,
+                                           "positions": [[round(float(v), 4) for v in o.position] + [o.yaw]
+                                                         for o in state.objects],
                                            "bake": state.last_bake["timings"] if latency is not None and state.last_bake else None}) + "\n")
                 log_file.flush()
             if frames and count >= frames:
