@@ -30,7 +30,10 @@ PANEL_BOTTOM = 240
 def _need(tool: str, package: str) -> str:
     path = shutil.which(tool)
     if path is None:
-        pytest.fail(f"{tool} not found: apt-get install -y {package}")
+        message = f"{tool} not found: apt-get install -y {package} (.ci/run installs it)"
+        if os.environ.get("CI"):
+            pytest.fail(message)  # CI must run the real-window test, never skip it
+        pytest.skip(message)
     return path
 
 
