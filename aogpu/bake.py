@@ -70,14 +70,15 @@ def _stage(ctx: Context, timings: dict, name: str) -> Iterator[None]:
 
 def bake(mesh: MeshSource, resolution: Resolution = 32, *, eps: float = DEFAULT_EPS,
          bounds: Optional[Sequence[Sequence[float]]] = None, two_sided: bool = False,
-         combine: str = "willmott", keep_octants: bool = False,
+         combine: str = "willmott", exclude_self: bool = False, keep_octants: bool = False,
          context: Optional[Context] = None) -> AOVolume:
     """Bake a directional-occlusion volume on the GPU.
 
     ``mesh``: a path, ``trimesh.Trimesh`` or ``(vertices, faces)``. ``resolution``: int or
     ``(nx, ny, nz)``. ``eps`` grows the mesh box (ignored with explicit ``bounds``, (2, 3)
     mesh units). ``two_sided`` seeds back faces too. ``combine`` names the sweep's combine
-    function (see ``aogpu.grid.COMBINE_MODES``). Returns an :class:`AOVolume` whose
+    function (see ``aogpu.grid.COMBINE_MODES``); ``exclude_self`` leaves each cell's own seed
+    out of what receivers there see (Willmott's self-occlusion-free variant). Returns an :class:`AOVolume` whose
     ``timings`` hold seconds per stage.
     """
     m = load_mesh(mesh)
@@ -94,7 +95,7 @@ def bake(mesh: MeshSource, resolution: Resolution = 32, *, eps: float = DEFAULT_
             coverage = voxelize(ctx, grid, mesh_gpu, two_sided)
             resources.append(coverage)
         with _stage(ctx, timings, "sweep"):
-            swept = sweep(ctx, grid, coverage.seeds, combine)
+            swept = sweep(ctx, grid, coverage.seeds, combine, exclude_self)
             resources.append(swept)
         with _stage(ctx, timings, "encode"):
             texture = encode(ctx, grid, swept)
@@ -108,6 +109,7 @@ def bake(mesh: MeshSource, resolution: Resolution = 32, *, eps: float = DEFAULT_
     timings["total"] = sum(timings[s] for s in STAGES)
     settings = bake_settings(m, grid, eps=eps, explicit_bounds=bounds is not None, two_sided=two_sided,
                              combine=combine, method="gpu-sweep")
+    settings["exclude_self"] = bool(exclude_self)
     settings["gl_renderer"] = ctx.renderer
     return AOVolume(data=data, bounds=grid.bounds.copy(), settings=settings, octants=octants,
                     timings=timings)

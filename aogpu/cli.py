@@ -104,6 +104,45 @@ def cmd_demo(args: argparse.Namespace) -> int:
     return 0
 
 
+def _default_meshes() -> Path:
+    import os
+
+    env = os.environ.get("AOGPU_MESHES")
+    if env:
+        return Path(env)
+    here = Path("../shared/meshes")
+    beside_repo = Path(__file__).resolve().parents[2] / "shared" / "meshes"
+    return here if here.is_dir() or not beside_repo.is_dir() else beside_repo
+
+
+def cmd_bench_accuracy(args: argparse.Namespace) -> int:
+    from .bench.accuracy import Settings, default_methods, find_meshes, run, to_markdown, write_reports
+    from .gl.context import Context
+
+    folder = Path(args.meshes) if args.meshes else _default_meshes()
+    ups = {}
+    for item in args.up or []:
+        name, sep, axis = item.partition("=")
+        if not sep:
+            raise GridError(f"--up takes MESH=AXIS (e.g. bunny=+y), got {item!r}")
+        ups[name] = axis
+    if args.quick:
+        names = args.mesh or ["spot", "plant2"]
+        settings = Settings(resolutions=args.resolutions or (16,), receivers=200, rays=64, repeats=2)
+    else:
+        names = args.mesh
+        settings = Settings(resolutions=args.resolutions or (16, 32, 64), receivers=args.receivers,
+                            rays=args.rays, repeats=args.repeats)
+    ctx = Context(args.backend)
+    rows, info = run(find_meshes(folder, names), default_methods(args.quick), settings, ctx,
+                     progress=not args.no_progress, ups=ups)
+    paths = write_reports(rows, info, Path(args.out))
+    if not args.no_table:
+        print(to_markdown(rows, info).split("### All results")[0].rstrip())
+    print(f"GL_RENDERER: {ctx.renderer} -> {paths['md']}, {paths['csv']}, {paths['png']}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _OneLineParser(prog="aogpu", description="Bake directional ambient-occlusion volumes on the GPU.")
     parser.add_argument("--backend", choices=["egl", "osmesa"], default=None,
@@ -118,6 +157,23 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--combine", default="willmott", help="sweep combine function (willmott, average, max)")
     p.add_argument("-o", "--out", default=None, help="write the volume to OUT.npz")
     p.set_defaults(func=cmd_bake)
+
+    p = sub.add_parser("bench", help="benchmarks (accuracy: run time against error)")
+    bench = p.add_subparsers(dest="bench", parser_class=_OneLineParser, required=True)
+    b = bench.add_parser("accuracy", help="bake time against AO error vs ray-traced ground truth")
+    b.add_argument("--quick", action="store_true", help="a small run (< 1 minute): 2 meshes, 16^3, few methods")
+    b.add_argument("--meshes", default=None, help="folder of .obj meshes (default ../shared/meshes)")
+    b.add_argument("--mesh", action="append", help="only this mesh name (repeatable)")
+    b.add_argument("-r", "--resolutions", type=lambda t: tuple(int(v) for v in t.split(",")), default=None,
+                   help="comma-separated cube resolutions (default 16,32,64)")
+    b.add_argument("--receivers", type=int, default=1000, help="receivers per class (default 1000)")
+    b.add_argument("--rays", type=int, default=512, help="ground-truth rays per receiver (default 512)")
+    b.add_argument("--repeats", type=int, default=5, help="timed GPU bakes per entry, median (default 5)")
+    b.add_argument("--up", action="append", help="MESH=AXIS up axis for a mesh's ground plane, e.g. bunny=+y")
+    b.add_argument("-o", "--out", default="bench-out", help="output folder (default bench-out)")
+    b.add_argument("--no-progress", action="store_true", help="no progress bar")
+    b.add_argument("--no-table", action="store_true", help="do not print the summary table")
+    b.set_defaults(func=cmd_bench_accuracy)
 
     p = sub.add_parser("info", help="print the GL backend, renderer and limits")
     p.set_defaults(func=cmd_info)

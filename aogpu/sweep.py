@@ -34,10 +34,16 @@ def _local_size(grid: Grid) -> int:
     return size
 
 
-def sweep(ctx: Context, grid: Grid, seeds: moderngl.Buffer, combine: str = "willmott") -> moderngl.Buffer:
-    """Run all 8 sweeps over ``seeds``; returns a new buffer of (8, nz, ny, nx) float32."""
+def sweep(ctx: Context, grid: Grid, seeds: moderngl.Buffer, combine: str = "willmott",
+          exclude_self: bool = False) -> moderngl.Buffer:
+    """Run all 8 sweeps over ``seeds``; returns a new buffer of (8, nz, ny, nx) float32.
+
+    ``exclude_self`` stores what each cell's upstream neighbours show it, without its own
+    seed (Willmott's self-occlusion-free variant).
+    """
     shader = ctx.compute("bake/sweep_rows.comp",
-                         {"AO_COMBINE": combine_define(combine), "SWEEP_LOCAL_SIZE": _local_size(grid)})
+                         {"AO_COMBINE": combine_define(combine), "SWEEP_LOCAL_SIZE": _local_size(grid),
+                          "AO_EXCLUDE_SELF": int(bool(exclude_self))})
     swept = ctx.gl.buffer(reserve=4 * N_OCTANTS * grid.n_cells)
     seeds.bind_to_storage_buffer(0)
     swept.bind_to_storage_buffer(1)

@@ -19,7 +19,7 @@ from .voxelize import voxelize
 
 def bake(mesh: MeshSource, resolution: Resolution = 32, *, eps: float = DEFAULT_EPS,
          bounds: Optional[Sequence[Sequence[float]]] = None, two_sided: bool = False,
-         combine: str = "willmott", keep_octants: bool = False) -> AOVolume:
+         combine: str = "willmott", exclude_self: bool = False, keep_octants: bool = False) -> AOVolume:
     """Same arguments and result type as :func:`aogpu.bake`, computed in float64 numpy.
 
     The voxeliser sees the same float32 grid-space vertices as the GPU.
@@ -31,12 +31,13 @@ def bake(mesh: MeshSource, resolution: Resolution = 32, *, eps: float = DEFAULT_
     t0 = time.perf_counter()
     seeds, _covered = voxelize(grid, grid_vertices(grid, m), m.faces, face_normals(m), two_sided)
     t1 = time.perf_counter()
-    swept = sweep(seeds, combine)
+    swept = sweep(seeds, combine, exclude_self)
     t2 = time.perf_counter()
     data = encode(swept)
     t3 = time.perf_counter()
     timings.update(voxelize=t1 - t0, sweep=t2 - t1, encode=t3 - t2, total=t3 - t0)
     settings = bake_settings(m, grid, eps=eps, explicit_bounds=bounds is not None, two_sided=two_sided,
                              combine=combine, method="reference")
+    settings["exclude_self"] = bool(exclude_self)
     return AOVolume(data=data.astype(np.float32), bounds=grid.bounds.copy(), settings=settings,
                     octants=swept.astype(np.float32) if keep_octants else None, timings=timings)

@@ -35,8 +35,13 @@ def _flip_axes(octant: int) -> tuple[int, ...]:
     return tuple(2 - axis for axis in range(3) if OCTANT_SIGNS[octant, axis] < 0)
 
 
-def sweep_positive(seed: np.ndarray, combine: Callable) -> np.ndarray:
-    """One sweep toward +x, +y, +z over seeds (nz, ny, nx); returns the swept values."""
+def sweep_positive(seed: np.ndarray, combine: Callable, exclude_self: bool = False) -> np.ndarray:
+    """One sweep toward +x, +y, +z over seeds (nz, ny, nx); returns the swept values.
+
+    ``exclude_self``: return what each cell's upstream neighbours show it, ``C(a, b, c)``,
+    instead of ``v = w + (1 - w) * C(a, b, c)`` (Willmott's self-occlusion-free variant; the
+    recurrence itself is unchanged, since ``a' = seed_a + (1 - seed_a) * out_a`` is ``v_a``).
+    """
     nz, ny, nx = seed.shape
     padded = np.zeros((nz + 1, ny + 1, nx + 1))  # a zero border stands for "outside the grid"
     z, y, x = np.meshgrid(np.arange(nz), np.arange(ny), np.arange(nx), indexing="ij")
@@ -46,6 +51,7 @@ def sweep_positive(seed: np.ndarray, combine: Callable) -> np.ndarray:
     starts = np.searchsorted(plane[order], np.arange(n_planes + 1))
     zs, ys, xs = z.ravel()[order], y.ravel()[order], x.ravel()[order]
     w_all = seed.ravel()[order]
+    seen_out = np.zeros((nz, ny, nx)) if exclude_self else None
     # Cells on plane x + y + z = k depend only on plane k - 1, so each plane is one step.
     for k in range(n_planes):
         s = slice(starts[k], starts[k + 1])
@@ -53,17 +59,20 @@ def sweep_positive(seed: np.ndarray, combine: Callable) -> np.ndarray:
         a = padded[zz + 1, yy + 1, xx]
         b = padded[zz + 1, yy, xx + 1]
         c = padded[zz, yy + 1, xx + 1]
-        padded[zz + 1, yy + 1, xx + 1] = w + (1.0 - w) * combine(a, b, c)
-    return padded[1:, 1:, 1:]
+        seen = combine(a, b, c)
+        padded[zz + 1, yy + 1, xx + 1] = w + (1.0 - w) * seen
+        if seen_out is not None:
+            seen_out[zz, yy, xx] = seen
+    return seen_out if seen_out is not None else padded[1:, 1:, 1:]
 
 
-def sweep(seeds: np.ndarray, combine: str = "willmott") -> np.ndarray:
+def sweep(seeds: np.ndarray, combine: str = "willmott", exclude_self: bool = False) -> np.ndarray:
     """All 8 sweeps: seeds (8, nz, ny, nx) in [0, 1] to swept values (8, nz, ny, nx) float64."""
     fn = COMBINE_FUNCTIONS[combine]
     out = np.empty(seeds.shape, dtype=np.float64)
     for o in range(N_OCTANTS):
         axes = _flip_axes(o)
         flipped = np.flip(np.asarray(seeds[o], dtype=np.float64), axis=axes) if axes else seeds[o]
-        v = sweep_positive(np.asarray(flipped, dtype=np.float64), fn)
+        v = sweep_positive(np.asarray(flipped, dtype=np.float64), fn, exclude_self)
         out[o] = np.flip(v, axis=axes) if axes else v
     return out

@@ -7,6 +7,13 @@
 #include "lib/conventions.glsl"
 #include "bake/combine.glsl"
 
+// AO_EXCLUDE_SELF 1: Willmott's self-occlusion-free variant. A cell stores what its
+// upstream neighbours show it, out = C(a', b', c') with a' = seed_a + (1 - seed_a) * out_a,
+// leaving its own seed out; a' is rebuilt from the neighbour's stored out and its seed.
+#ifndef AO_EXCLUDE_SELF
+#define AO_EXCLUDE_SELF 0
+#endif
+
 #ifndef SWEEP_LOCAL_SIZE
 #define SWEEP_LOCAL_SIZE 64
 #endif
@@ -20,6 +27,18 @@ uniform ivec3 u_res;  // (nx, ny, nz)
 int cellIndex(int o, int x, int y, int z)
 {
     return ((o * u_res.z + z) * u_res.y + y) * u_res.x + x;
+}
+
+// The swept value v of an upstream cell, whichever of v or out the buffer holds.
+float upstream(int o, int x, int y, int z)
+{
+    int i = cellIndex(o, x, y, z);
+#if AO_EXCLUDE_SELF
+    float w = uintBitsToFloat(seeds[i]);
+    return w + (1.0 - w) * swept[i];
+#else
+    return swept[i];
+#endif
 }
 
 void main()
@@ -38,10 +57,15 @@ void main()
             for (int xf = 0; xf < nx; ++xf) {
                 int x = s.x > 0 ? xf : nx - 1 - xf;
                 float w = uintBitsToFloat(seeds[cellIndex(o, x, y, z)]);
-                float b = yf > 0 ? swept[cellIndex(o, x, y - s.y, z)] : 0.0;
-                float c = zf > 0 ? swept[cellIndex(o, x, y, z - s.z)] : 0.0;
-                float v = w + (1.0 - w) * aoCombine(prev, b, c);
+                float b = yf > 0 ? upstream(o, x, y - s.y, z) : 0.0;
+                float c = zf > 0 ? upstream(o, x, y, z - s.z) : 0.0;
+                float seen = aoCombine(prev, b, c);
+                float v = w + (1.0 - w) * seen;
+#if AO_EXCLUDE_SELF
+                swept[cellIndex(o, x, y, z)] = seen;
+#else
                 swept[cellIndex(o, x, y, z)] = v;
+#endif
                 prev = v;
             }
         }

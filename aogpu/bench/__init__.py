@@ -1,0 +1,1 @@
+"""Benchmarks (``aogpu bench ...``) and the baselines they compare against."""

@@ -1,0 +1,329 @@
+"""``aogpu bench accuracy``: run time against error, per mesh, resolution and method.
+
+Every method makes an :class:`~aogpu.volume.AOVolume` on the same grid and is judged by the
+same evaluation against the same ray-traced ground truth (:mod:`aogpu.groundtruth`), so the
+numbers differ only by how the volume was made (and, for evaluation variants, read).
+"""
+
+from __future__ import annotations
+
+import csv
+import inspect
+import io
+import math
+import platform
+import statistics
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable, Optional, Sequence
+
+import numpy as np
+
+from .. import evaluate
+from ..atomic import atomic_path
+from ..errors import AogpuError, MeshError
+from ..groundtruth import MESH_UP, RECEIVER_CLASSES, GroundTruthSet, ground_truth
+from ..mesh import Mesh, load_mesh
+from ..volume import AOVolume
+
+Evaluator = Callable[[AOVolume, np.ndarray, np.ndarray], np.ndarray]
+
+
+def _exact(volume: AOVolume, points: np.ndarray, normals: np.ndarray) -> np.ndarray:
+    return evaluate.volume_occlusion(volume.data, volume.bounds, points, normals)
+
+
+def evaluations() -> dict[str, Evaluator]:
+    """Evaluation modes available in this checkout: ``exact`` always.
+
+    Hook for an approximate evaluation: when ``aogpu.evaluate.volume_occlusion`` takes an
+    ``approximate`` keyword, ``approx`` is added and every sweep method is also run with it.
+    """
+    modes: dict[str, Evaluator] = {"exact": _exact}
+    if "approximate" in inspect.signature(evaluate.volume_occlusion).parameters:
+        modes["approx"] = lambda v, p, n: evaluate.volume_occlusion(v.data, v.bounds, p, n, approximate=True)
+    return modes
+
+
+@dataclass(frozen=True)
+class Method:
+    """One way to make and read a volume. ``family`` is ``sweep`` (GPU) or ``raycast`` (Embree)."""
+
+    name: str
+    family: str
+    params: dict = field(default_factory=dict, hash=False)
+    evaluation: str = "exact"
+
+    @property
+    def label(self) -> str:
+        return self.name if self.evaluation == "exact" else f"{self.name}+{self.evaluation}"
+
+
+def sweep_variants() -> list[Method]:
+    """The GPU sweep's variants: combine x one/two-sided seeds x own seed kept/left out."""
+    out = []
+    for combine in ("willmott", "average", "max"):
+        for two_sided in (False, True):
+            for exclude_self in (False, True):
+                name = combine + ("-2s" if two_sided else "") + ("-xself" if exclude_self else "")
+                out.append(Method(name, "sweep", {"combine": combine, "two_sided": two_sided,
+                                                  "exclude_self": exclude_self}))
+    return out
+
+
+def raycast_methods(rays: Sequence[int] = (16, 64, 256)) -> list[Method]:
+    return [Method(f"raycast-{r}", "raycast", {"rays": r}) for r in rays]
+
+
+#: The method ``aogpu.bake`` uses with its default arguments.
+DEFAULT_METHOD = "willmott"
+
+
+def default_methods(quick: bool = False) -> list[Method]:
+    if quick:
+        sweeps = [m for m in sweep_variants() if m.name in ("willmott", "average-xself", DEFAULT_METHOD)]
+        methods = list(dict.fromkeys(sweeps)) + raycast_methods((16,))
+    else:
+        methods = sweep_variants() + raycast_methods()
+    extra = []
+    for mode in evaluations():
+        if mode != "exact":
+            extra += [Method(m.name, m.family, m.params, mode) for m in methods if m.family == "sweep"]
+    return methods + extra
+
+
+def find_meshes(folder: Path, names: Optional[Sequence[str]] = None) -> list[Path]:
+    """The ``.obj`` files of ``folder`` (sorted), or the named ones; raises if none."""
+    if not folder.is_dir():
+        raise MeshError(f"mesh folder not found: {folder}; pass --meshes DIR")
+    if names:
+        paths = [folder / (n if n.endswith(".obj") else n + ".obj") for n in names]
+        missing = [str(p) for p in paths if not p.is_file()]
+        if missing:
+            raise MeshError(f"mesh not found: {', '.join(missing)}")
+        return paths
+    paths = sorted(folder.glob("*.obj"))
+    if not paths:
+        raise MeshError(f"no .obj meshes in {folder}")
+    return paths
+
+
+def errors(estimate: np.ndarray, truth: np.ndarray) -> dict[str, float]:
+    """RMSE, mean bias (estimate - truth) and 95th-percentile absolute error."""
+    e = np.asarray(estimate, np.float64) - np.asarray(truth, np.float64)
+    return {"rmse": float(np.sqrt(np.mean(e * e))), "bias": float(np.mean(e)),
+            "p95": float(np.percentile(np.abs(e), 95))}
+
+
+@dataclass
+class Settings:
+    resolutions: Sequence[int] = (16, 32, 64)
+    receivers: int = 1000
+    rays: int = 512
+    repeats: int = 5          # timed GPU bakes per cell of the table (median reported)
+    raycast_repeats: int = 1  # ray-cast bakes take seconds; one timed run each
+    seed: int = 0
+
+
+def _time_sweep(ctx, mesh: Mesh, res: int, params: dict, repeats: int) -> tuple[AOVolume, float]:
+    from ..bake import bake
+
+    vol = bake(mesh, res, context=ctx, **params)  # first run compiles the shaders: not timed
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        vol = bake(mesh, res, context=ctx, **params)
+        times.append(time.perf_counter() - t0)
+    return vol, statistics.median(times)
+
+
+def _time_raycast(mesh: Mesh, res: int, params: dict, repeats: int) -> tuple[AOVolume, float]:
+    from .raycast import bake_raycast
+
+    times = []
+    vol = None
+    for _ in range(max(1, repeats)):
+        t0 = time.perf_counter()
+        vol = bake_raycast(mesh, res, **params)
+        times.append(time.perf_counter() - t0)
+    return vol, statistics.median(times)
+
+
+def run(mesh_paths: Sequence[Path], methods: Sequence[Method], settings: Settings, ctx,
+        progress: bool = True, ups: Optional[dict] = None) -> tuple[list[dict], dict]:
+    """Bake, evaluate and score every (mesh, resolution, method); returns (rows, info)."""
+    from tqdm import tqdm
+
+    modes = evaluations()
+    meshes = [load_mesh(p) for p in mesh_paths]
+    bakes = [(m, r, meth) for m in meshes for r in settings.resolutions for meth in methods]
+    bar = tqdm(total=len(meshes) + len(bakes), disable=not progress, unit="step", leave=False,
+               desc="ground truth")
+    truths: dict[str, GroundTruthSet] = {}
+    for m in meshes:
+        up = (ups or {}).get(m.name) or MESH_UP.get(m.name)
+        if up is None:
+            raise MeshError(f"{m.name}: no up axis known for its ground plane; give one with --up {m.name}=+y")
+        truths[m.name] = ground_truth(m, up, settings.receivers, settings.rays, settings.seed)
+        bar.update(1)
+    rows = []
+    volumes: dict[tuple, tuple[AOVolume, float]] = {}
+    for m, res, meth in bakes:
+        bar.set_description(f"{m.name} {res}^3 {meth.label}")
+        key = (m.name, res, meth.name)  # evaluation variants reuse the bake
+        if key not in volumes:
+            if meth.family == "sweep":
+                volumes[key] = _time_sweep(ctx, m, res, meth.params, settings.repeats)
+            else:
+                volumes[key] = _time_raycast(m, res, meth.params, settings.raycast_repeats)
+        vol, seconds = volumes[key]
+        row = {"mesh": m.name, "resolution": res, "method": meth.label, "family": meth.family,
+               "time_ms": seconds * 1e3,
+               "device": ctx.renderer if meth.family == "sweep" else f"Embree (CPU, {platform.processor() or platform.machine()})"}
+        rmses = []
+        for c in RECEIVER_CLASSES:
+            gt = truths[m.name].classes[c]
+            est = modes[meth.evaluation](vol, gt.points, gt.normals)
+            for k, v in errors(est, gt.ao).items():
+                row[f"{c}_{k}"] = v
+            rmses.append(row[f"{c}_rmse"])
+        row["mean_rmse"] = float(np.mean(rmses))
+        rows.append(row)
+        bar.update(1)
+    bar.close()
+    info = {"renderer": ctx.renderer, "truth": {k: {"cached": t.cached, "seconds": t.seconds, "key": t.key,
+                                                    "noise": {c: float(np.sqrt(np.mean(g.stderr ** 2)))
+                                                              for c, g in t.classes.items()}}
+                                                for k, t in truths.items()},
+            "evaluations": list(modes)}
+    return rows, info
+
+
+# -- reports --------------------------------------------------------------------------------
+COLUMNS = ["mesh", "resolution", "method", "family", "time_ms"] + [
+    f"{c}_{k}" for c in RECEIVER_CLASSES for k in ("rmse", "bias", "p95")] + ["mean_rmse", "device"]
+
+
+def to_csv(rows: list[dict]) -> str:
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=COLUMNS, lineterminator="\n")
+    w.writeheader()
+    for r in rows:
+        w.writerow({k: (f"{r[k]:.6g}" if isinstance(r[k], float) else r[k]) for k in COLUMNS})
+    return buf.getvalue()
+
+
+def summary(rows: list[dict]) -> list[dict]:
+    """Per (method, resolution): mean RMSE over meshes and median time."""
+    out = []
+    keys = list(dict.fromkeys((r["method"], r["resolution"]) for r in rows))
+    for meth, res in keys:
+        sel = [r for r in rows if r["method"] == meth and r["resolution"] == res]
+        out.append({"method": meth, "resolution": res, "family": sel[0]["family"],
+                    "time_ms": statistics.median(r["time_ms"] for r in sel),
+                    "mean_rmse": float(np.mean([r["mean_rmse"] for r in sel])),
+                    **{f"{c}_rmse": float(np.mean([r[f"{c}_rmse"] for r in sel])) for c in RECEIVER_CLASSES}})
+    return out
+
+
+def goal_check(rows: list[dict], method: str, baseline: str = "raycast-64", res: int = 32) -> list[dict]:
+    """Per mesh at ``res``: ``method`` vs ``baseline`` mean RMSE and speed-up, and 64 vs 32."""
+    out = []
+    for mesh in dict.fromkeys(r["mesh"] for r in rows):
+        get = {(r["method"], r["resolution"]): r for r in rows if r["mesh"] == mesh}
+        a, b = get.get((method, res)), get.get((baseline, res))
+        if a is None or b is None:
+            continue
+        hi = get.get((method, 64))
+        out.append({"mesh": mesh, "rmse": a["mean_rmse"], "baseline_rmse": b["mean_rmse"],
+                    "speedup": b["time_ms"] / a["time_ms"], "rmse_64": hi["mean_rmse"] if hi else math.nan})
+    return out
+
+
+def to_markdown(rows: list[dict], info: dict, default: str = DEFAULT_METHOD) -> str:
+    lines = [f"GPU methods timed on `{info['renderer']}`; ray-cast bakes on the CPU through Embree. "
+             "Times are median wall-clock ms of a whole bake (upload to readback / BVH build to "
+             "encode). Errors are of the AO term against ray-traced ground truth; `mean` is the mean "
+             "of the three receiver classes' RMSE.", ""]
+    noise = ", ".join(f"{k}: " + "/".join(f"{v:.4f}" for v in t["noise"].values()) for k, t in info["truth"].items())
+    lines += [f"Ground-truth noise (RMS standard error, ground/surface/air): {noise}.", ""]
+    lines += ["### Summary (mean over meshes)", "",
+              "| method | res | ms (median over meshes) | ground RMSE | surface RMSE | air RMSE | mean RMSE |",
+              "|---|---:|---:|---:|---:|---:|---:|"]
+    for s in summary(rows):
+        name = f"**{s['method']}**" if s["method"] == default else s["method"]
+        lines.append(f"| {name} | {s['resolution']} | {s['time_ms']:.1f} | {s['ground_rmse']:.4f} | "
+                     f"{s['surface_rmse']:.4f} | {s['air_rmse']:.4f} | {s['mean_rmse']:.4f} |")
+    goal = goal_check(rows, default)
+    if goal:
+        lines += ["", f"### Goal check: `{default}` at 32³ against `raycast-64` at 32³", "",
+                  "| mesh | mean RMSE | raycast-64 mean RMSE | speed-up | mean RMSE at 64³ |",
+                  "|---|---:|---:|---:|---:|"]
+        for g in goal:
+            lines.append(f"| {g['mesh']} | {g['rmse']:.4f} | {g['baseline_rmse']:.4f} | {g['speedup']:.0f}x | "
+                         f"{g['rmse_64']:.4f} |")
+    lines += ["", "### All results", "",
+              "| mesh | res | method | ms | " + " | ".join(f"{c} RMSE / bias / p95" for c in RECEIVER_CLASSES)
+              + " | mean RMSE |", "|---|---:|---|---:|" + "---|" * len(RECEIVER_CLASSES) + "---:|"]
+    for r in rows:
+        cells = " | ".join(f"{r[c + '_rmse']:.4f} / {r[c + '_bias']:+.4f} / {r[c + '_p95']:.3f}"
+                           for c in RECEIVER_CLASSES)
+        lines.append(f"| {r['mesh']} | {r['resolution']} | {r['method']} | {r['time_ms']:.1f} | {cells} | "
+                     f"{r['mean_rmse']:.4f} |")
+    return "\n".join(lines) + "\n"
+
+
+def plot(rows: list[dict], path: Path, renderer: str) -> None:
+    """Mean RMSE against time (log axis), one curve per method through its resolutions."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    meshes = list(dict.fromkeys(r["mesh"] for r in rows))
+    panels = [("mean over meshes", summary(rows))] + [(m, [r for r in rows if r["mesh"] == m]) for m in meshes]
+    cols = 3
+    nrows = math.ceil(len(panels) / cols)
+    fig, axes = plt.subplots(nrows, cols, figsize=(5.2 * cols, 4.0 * nrows), squeeze=False)
+    methods = list(dict.fromkeys(r["method"] for r in rows))
+    cmap = plt.get_cmap("tab20")
+    for ax, (title, data) in zip(axes.ravel(), panels):
+        for i, meth in enumerate(methods):
+            pts = sorted((r["resolution"], r["time_ms"], r["mean_rmse"]) for r in data if r["method"] == meth)
+            if not pts:
+                continue
+            ray = meth.startswith("raycast")
+            ax.plot([p[1] for p in pts], [p[2] for p in pts], marker="s" if ray else "o",
+                    linestyle="--" if ray else "-", color="k" if ray and False else cmap(i % 20),
+                    linewidth=2.2 if ray or meth == DEFAULT_METHOD else 1.0, label=meth)
+            for res, t, e in pts:
+                ax.annotate(str(res), (t, e), fontsize=6, xytext=(2, 2), textcoords="offset points")
+        ax.set_xscale("log")
+        ax.set_title(title, fontsize=10)
+        ax.set_xlabel("bake time (ms, log)")
+        ax.set_ylabel("mean RMSE of AO")
+        ax.grid(True, which="both", alpha=0.3)
+    for ax in axes.ravel()[len(panels):]:
+        ax.axis("off")
+    axes[0, 0].legend(fontsize=6, ncol=2)
+    fig.suptitle(f"aogpu accuracy vs time (sweeps: {renderer}; ray casts: Embree on the CPU)", fontsize=11)
+    fig.tight_layout()
+    with atomic_path(path, suffix=".png") as tmp:
+        fig.savefig(tmp, dpi=110, format="png")
+    plt.close(fig)
+
+
+def write_reports(rows: list[dict], info: dict, out_dir: Path) -> dict[str, Path]:
+    if not out_dir.is_dir():
+        try:
+            out_dir.mkdir(parents=True)
+        except OSError as exc:
+            raise AogpuError(f"cannot create output folder {out_dir}: {exc}") from None
+    paths = {"csv": out_dir / "accuracy.csv", "md": out_dir / "accuracy.md", "png": out_dir / "accuracy.png"}
+    with atomic_path(paths["csv"]) as tmp:
+        tmp.write_text(to_csv(rows))
+    with atomic_path(paths["md"]) as tmp:
+        tmp.write_text(to_markdown(rows, info))
+    plot(rows, paths["png"], info["renderer"])
+    return paths
