@@ -34,6 +34,17 @@ def _exact(volume: AOVolume, points: np.ndarray, normals: np.ndarray) -> np.ndar
     return evaluate.volume_occlusion(volume.data, volume.bounds, points, normals)
 
 
+def offset_points(volume: AOVolume, points: np.ndarray, normals: np.ndarray, cells: float) -> np.ndarray:
+    """Receivers moved ``cells`` mean cell sizes along their normals before the lookup.
+
+    What an engine does by adding ``cells * cellSize * n`` to the lookup position: trilinear
+    weights then stop reaching into cells behind the surface the receiver sits on.
+    """
+    if cells == 0.0:
+        return points
+    return points + cells * float(np.mean(volume.grid.cell_size)) * normals
+
+
 def evaluations() -> dict[str, Evaluator]:
     """Evaluation modes available in this checkout: ``exact`` always.
 
@@ -54,10 +65,17 @@ class Method:
     family: str
     params: dict = field(default_factory=dict, hash=False)
     evaluation: str = "exact"
+    offset: float = 0.0  # receiver offset along the normal at lookup, in cells
 
     @property
     def label(self) -> str:
-        return self.name if self.evaluation == "exact" else f"{self.name}+{self.evaluation}"
+        label = self.name if self.evaluation == "exact" else f"{self.name}+{self.evaluation}"
+        return label + (f"@n{self.offset:g}" if self.offset else "")
+
+    def with_(self, **changes) -> "Method":
+        from dataclasses import replace
+
+        return replace(self, **changes)
 
 
 def sweep_variants() -> list[Method]:
@@ -72,8 +90,10 @@ def sweep_variants() -> list[Method]:
     return out
 
 
-def raycast_methods(rays: Sequence[int] = (16, 64, 256)) -> list[Method]:
-    return [Method(f"raycast-{r}", "raycast", {"rays": r}) for r in rays]
+def raycast_methods(rays: Sequence[int] = (16, 64, 256), front_only: bool = False) -> list[Method]:
+    """Ray-cast bakes; ``front_only`` names them ``raycast-front-R`` (see ``bake_raycast``)."""
+    tag = "raycast-front" if front_only else "raycast"
+    return [Method(f"{tag}-{r}", "raycast", {"rays": r, "front_only": front_only}) for r in rays]
 
 
 #: The method ``aogpu.bake`` uses with its default arguments.
@@ -82,14 +102,17 @@ DEFAULT_METHOD = "willmott"
 
 def default_methods(quick: bool = False) -> list[Method]:
     if quick:
-        sweeps = [m for m in sweep_variants() if m.name in ("willmott", "average-xself", DEFAULT_METHOD)]
+        sweeps = [m for m in sweep_variants() if m.name in ("willmott", "willmott-xself", DEFAULT_METHOD)]
         methods = list(dict.fromkeys(sweeps)) + raycast_methods((16,))
     else:
-        methods = sweep_variants() + raycast_methods()
+        methods = sweep_variants() + raycast_methods() + raycast_methods(front_only=True)
+        # The lookup offset along the normal, for the published sweep and every baseline.
+        methods += [m.with_(offset=off) for off in (0.5, 1.0) for m in methods
+                    if m.family == "raycast" or m.name in ("willmott", "willmott-xself", "average", DEFAULT_METHOD)]
     extra = []
     for mode in evaluations():
         if mode != "exact":
-            extra += [Method(m.name, m.family, m.params, mode) for m in methods if m.family == "sweep"]
+            extra += [m.with_(evaluation=mode) for m in methods if m.family == "sweep"]
     return methods + extra
 
 
@@ -184,7 +207,7 @@ def run(mesh_paths: Sequence[Path], methods: Sequence[Method], settings: Setting
         rmses = []
         for c in RECEIVER_CLASSES:
             gt = truths[m.name].classes[c]
-            est = modes[meth.evaluation](vol, gt.points, gt.normals)
+            est = modes[meth.evaluation](vol, offset_points(vol, gt.points, gt.normals, meth.offset), gt.normals)
             for k, v in errors(est, gt.ao).items():
                 row[f"{c}_{k}"] = v
             rmses.append(row[f"{c}_rmse"])

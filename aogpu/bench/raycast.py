@@ -17,7 +17,7 @@ import numpy as np
 
 from ..bake import make_grid
 from ..grid import DEFAULT_EPS, DIRECTION_EPSILON, Resolution
-from ..groundtruth import any_hit, embree_intersector
+from ..groundtruth import any_hit, embree_intersector, face_normals
 from ..mesh import MeshSource, load_mesh
 from ..volume import AOVolume
 
@@ -43,17 +43,33 @@ def random_rotations(n: int, rng: np.random.Generator) -> np.ndarray:
     ], axis=1)
 
 
+def front_hits(intersector, normals: np.ndarray, origins: np.ndarray, directions: np.ndarray,
+               chunk: int = 1 << 20) -> np.ndarray:
+    """Whether each ray's first hit is a front face (face normal against the ray); (N,) bool."""
+    out = np.zeros(len(origins), dtype=bool)
+    for s in range(0, len(origins), chunk):
+        d = directions[s:s + chunk]
+        tri = intersector.intersects_first(origins[s:s + chunk], d)
+        hit = tri >= 0
+        out[s:s + chunk][hit] = np.einsum("ni,ni->n", normals[tri[hit]], d[hit]) < 0.0
+    return out
+
+
 def bake_raycast(mesh: MeshSource, resolution: Resolution = 32, rays: int = 64, *, eps: float = DEFAULT_EPS,
-                 bounds: Optional[Sequence[Sequence[float]]] = None, seed: int = 0,
+                 bounds: Optional[Sequence[Sequence[float]]] = None, seed: int = 0, front_only: bool = False,
                  cells_per_chunk: int = 8192) -> AOVolume:
     """Ray-cast bake on the grid :func:`aogpu.bake` would use; ``timings['total']`` in seconds.
 
+    ``front_only`` counts a ray as blocked only when the first face it meets faces the cell
+    (the one-sided analogue of the sweep's seeds): cells inside a closed model then stay open
+    instead of reading 1, which trilinear lookups near the surface would mix in.
     The time covers building Embree's BVH, casting and encoding, not loading the mesh.
     """
     m = load_mesh(mesh)
     grid = make_grid(m, resolution, eps, bounds)
     t0 = time.perf_counter()
     intersector = embree_intersector(m)
+    normals = face_normals(m)
     base = fibonacci_sphere(rays)
     rng = np.random.default_rng(seed)
     centers = grid.cell_centers().reshape(-1, 3)
@@ -61,14 +77,15 @@ def bake_raycast(mesh: MeshSource, resolution: Resolution = 32, rays: int = 64, 
     for s in range(0, len(centers), cells_per_chunk):
         c = centers[s:s + cells_per_chunk]
         dirs = np.einsum("nij,rj->nri", random_rotations(len(c), rng), base)
-        hit = any_hit(intersector, np.repeat(c, rays, axis=0), dirs.reshape(-1, 3)).reshape(len(c), rays)
+        cast = front_hits if front_only else (lambda i, _n, o, d: any_hit(i, o, d))
+        hit = cast(intersector, normals, np.repeat(c, rays, axis=0), dirs.reshape(-1, 3)).reshape(len(c), rays)
         w = hit.mean(axis=1)
         d = np.einsum("nr,nri->ni", hit, dirs) / rays
         length = np.linalg.norm(d, axis=1)
         data[s:s + len(c), :3] = d * (w / np.maximum(length, DIRECTION_EPSILON))[:, None]
         data[s:s + len(c), 3] = w
     seconds = time.perf_counter() - t0
-    settings = {"method": "raycast", "rays": int(rays), "seed": int(seed),
+    settings = {"method": "raycast", "rays": int(rays), "seed": int(seed), "front_only": bool(front_only),
                 "eps": None if bounds is not None else float(eps), "mesh": m.name, "mesh_sha256": m.digest,
                 "faces": int(len(m.faces))}
     return AOVolume(data=data.reshape(grid.shape + (4,)).astype(np.float32), bounds=grid.bounds.copy(),
