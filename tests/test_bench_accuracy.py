@@ -1,0 +1,85 @@
+"""`aogpu bench accuracy --quick` end to end (CI smoke test), and the ray-cast baseline."""
+
+from __future__ import annotations
+
+import csv
+
+import numpy as np
+import pytest
+import trimesh
+
+pytest.importorskip("embreex")
+
+from aogpu.bench.accuracy import errors, goal_check
+from aogpu.bench.raycast import bake_raycast, fibonacci_sphere
+from aogpu.cli import main
+from aogpu.mesh import load_mesh
+
+
+def test_quick_bench_writes_table_csv_and_plot(tmp_path, monkeypatch, shared_meshes, capsys):
+    monkeypatch.setenv("AOGPU_CACHE", str(tmp_path / "cache"))
+    out = tmp_path / "out"
+    rc = main(["bench", "accuracy", "--quick", "--no-progress", "--meshes", str(shared_meshes), "-o", str(out)])
+    assert rc == 0
+    printed = capsys.readouterr().out
+    assert "GL_RENDERER" in printed and "| method |" in printed
+    rows = list(csv.DictReader(open(out / "accuracy.csv")))
+    methods = {r["method"] for r in rows}
+    assert {"willmott", "willmott-xself", "raycast-16"} <= methods
+    assert {r["mesh"] for r in rows} == {"spot", "plant2"}
+    for r in rows:
+        for c in ("ground", "surface", "air"):
+            assert 0.0 <= float(r[f"{c}_rmse"]) <= 1.0
+            assert 0.0 <= float(r[f"{c}_p95"]) <= 1.0
+            assert abs(float(r[f"{c}_bias"])) <= float(r[f"{c}_rmse"]) + 1e-9
+        assert float(r["time_ms"]) > 0.0
+    assert (out / "accuracy.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert "| willmott-xself | 16 |" in (out / "accuracy.md").read_text()
+    # A cached second run gives the same errors (ground truth is seeded and cached).
+    rc = main(["bench", "accuracy", "--quick", "--no-progress", "--no-table", "--meshes", str(shared_meshes),
+               "-o", str(out)])
+    rows2 = list(csv.DictReader(open(out / "accuracy.csv")))
+    assert rc == 0 and [r["surface_rmse"] for r in rows] == [r["surface_rmse"] for r in rows2]
+
+
+def test_bench_bad_mesh_folder_is_one_line_error(tmp_path, capsys):
+    assert main(["bench", "accuracy", "--quick", "--meshes", str(tmp_path / "nope")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "mesh folder not found" in err
+
+
+def test_errors_and_goal_check():
+    e = errors(np.array([0.1, 0.2, 0.5]), np.array([0.1, 0.1, 0.1]))
+    assert e["bias"] == pytest.approx(0.5 / 3)
+    assert e["rmse"] == pytest.approx(np.sqrt((0.01 + 0.16) / 3))
+    rows = [{"mesh": "m", "method": a, "resolution": r, "mean_rmse": v, "time_ms": t}
+            for a, r, v, t in [("x", 32, 0.05, 1.0), ("raycast-64", 32, 0.06, 300.0), ("x", 64, 0.04, 5.0)]]
+    (g,) = goal_check(rows, "x")
+    assert g["speedup"] == pytest.approx(300.0) and g["rmse_64"] == 0.04
+
+
+def test_raycast_bake_sphere():
+    # Inside a closed sphere every ray hits (W = 1); far outside a small sphere, W is its solid
+    # angle over 4 pi.
+    s = trimesh.creation.icosphere(subdivisions=4, radius=0.25)
+    m = load_mesh(s)
+    bounds = [[-2.0, -2.0, -2.0], [2.0, 2.0, 2.0]]
+    vol = bake_raycast(m, 8, rays=1024, bounds=bounds)
+    corner = vol.W[0, 0, 0]  # centre (-1.75, -1.75, -1.75), distance 3.03
+    d = np.sqrt(3) * 1.75
+    expected = 0.5 * (1.0 - np.sqrt(1.0 - (0.25 / d) ** 2))
+    assert abs(corner - expected) < 0.003
+    assert vol.data.shape == (8, 8, 8, 4) and vol.timings["total"] > 0
+    # The stored direction at the corner points toward the sphere (the origin).
+    xyz = vol.data[0, 0, 0, :3]
+    assert np.dot(xyz / np.linalg.norm(xyz), np.ones(3) / np.sqrt(3)) > 0.95
+    inner = bake_raycast(m, 4, rays=256, bounds=[[-0.1] * 3, [0.1] * 3])
+    np.testing.assert_array_equal(inner.W, 1.0)
+    front = bake_raycast(m, 4, rays=256, bounds=[[-0.1] * 3, [0.1] * 3], front_only=True)
+    np.testing.assert_array_equal(front.W, 0.0)  # from inside, every face is a back face
+
+
+def test_fibonacci_sphere_is_balanced():
+    d = fibonacci_sphere(4096)
+    np.testing.assert_allclose(np.linalg.norm(d, axis=1), 1.0, atol=1e-12)
+    assert np.abs(d.mean(axis=0)).max() < 1e-3

@@ -1,0 +1,56 @@
+"""The self-occlusion-free sweep variant: GPU against the numpy reference, and what it means."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import aogpu
+import aogpu.reference
+from aogpu.reference.sweep import sweep as ref_sweep
+
+from conftest import mesh_path
+
+
+@pytest.mark.parametrize("combine", ["willmott", "average", "max"])
+@pytest.mark.parametrize("two_sided", [False, True])
+def test_exclude_self_gpu_matches_reference(ctx, combine, two_sided):
+    path = mesh_path("teapot")
+    g = aogpu.bake(path, (12, 9, 10), combine=combine, two_sided=two_sided, exclude_self=True,
+                   keep_octants=True, context=ctx)
+    r = aogpu.reference.bake(path, (12, 9, 10), combine=combine, two_sided=two_sided, exclude_self=True,
+                             keep_octants=True)
+    np.testing.assert_allclose(g.octants, r.octants, atol=2e-6)
+    np.testing.assert_allclose(g.data[..., 3], r.data[..., 3], atol=2e-6)
+    # The direction of a nearly balanced cell (|D| near 0) is float32 noise on either side;
+    # compare it where the octants' sum is clearly non-zero.
+    from aogpu.grid import OCTANT_SIGNS
+
+    d = np.linalg.norm(np.einsum("ozyx,oc->zyxc", r.octants.astype(np.float64), OCTANT_SIGNS), axis=-1)
+    firm = d > 1e-2
+    np.testing.assert_allclose(g.data[firm], r.data[firm], atol=2e-5)
+    assert g.settings["exclude_self"] is True
+
+
+def test_exclude_self_is_combine_of_upstream_full_values(rng):
+    # out = C(a', b', c'), a' = seed_a + (1 - seed_a) * out_a: check it cell by cell from the
+    # stored outputs and the seeds, on random seeds, for the +x+y+z octant (7).
+    seeds = rng.random((8, 5, 6, 7)) * (rng.random((8, 5, 6, 7)) < 0.3)
+    out = ref_sweep(seeds, "willmott", exclude_self=True)[7]
+    w = seeds[7]
+    full = np.pad(w + (1 - w) * out, ((1, 0), (1, 0), (1, 0)))
+    a, b, c = full[1:, 1:, :-1], full[1:, :-1, 1:], full[:-1, 1:, 1:]
+    np.testing.assert_allclose(out, (a + b + c - a * b * c) / 3.0, atol=1e-12)
+    # And the kept-in sweep's value is exactly w + (1 - w) * out.
+    np.testing.assert_allclose(ref_sweep(seeds, "willmott")[7], w + (1 - w) * out, atol=1e-12)
+
+
+def test_exclude_self_drops_own_seed_only():
+    # A single seeded cell sees nothing of itself when its own seed is left out.
+    seeds = np.zeros((8, 4, 4, 4))
+    seeds[:, 1, 1, 1] = 0.5
+    kept = ref_sweep(seeds, "average")
+    left = ref_sweep(seeds, "average", exclude_self=True)
+    assert np.all(kept[:, 1, 1, 1] == 0.5)
+    assert np.all(left[:, 1, 1, 1] == 0.0)
+    assert left.max() > 0.0  # downstream cells still see it
