@@ -99,6 +99,9 @@ def raycast_methods(rays: Sequence[int] = (16, 64, 256), front_only: bool = Fals
 #: The method ``aogpu.bake`` uses with its default arguments.
 DEFAULT_METHOD = "willmott"
 
+#: The ray-cast baseline at its best fixed lookup offset (see BENCHMARKS.md).
+STRONG_BASELINE = "raycast-64@n1"
+
 
 def default_methods(quick: bool = False) -> list[Method]:
     if quick:
@@ -280,12 +283,17 @@ def to_markdown(rows: list[dict], info: dict, default: str = DEFAULT_METHOD) -> 
                      f"{s['surface_rmse']:.4f} | {s['air_rmse']:.4f} | {s['mean_rmse']:.4f} |")
     goal = goal_check(rows, default)
     if goal:
-        lines += ["", f"### Goal check: `{default}` at 32³ against `raycast-64` at 32³", "",
-                  "| mesh | mean RMSE | raycast-64 mean RMSE | speed-up | mean RMSE at 64³ |",
-                  "|---|---:|---:|---:|---:|"]
+        strong = {g["mesh"]: g for g in goal_check(rows, default, baseline=STRONG_BASELINE)}
+        lines += ["", f"### Goal check: `{default}` at 32³ against the R = 64 ray-cast bake at 32³", "",
+                  "`raycast-64` is read with the same lookup as the sweep; `raycast-64@n1` with the lookup "
+                  "moved one cell along the normal, the fixed offset that suits ray-cast volumes best.", "",
+                  "| mesh | mean RMSE | raycast-64 | speed-up | raycast-64@n1 | speed-up | mean RMSE at 64³ |",
+                  "|---|---:|---:|---:|---:|---:|---:|"]
         for g in goal:
+            st = strong.get(g["mesh"])
+            extra = f"{st['baseline_rmse']:.4f} | {st['speedup']:.0f}x" if st else "– | –"
             lines.append(f"| {g['mesh']} | {g['rmse']:.4f} | {g['baseline_rmse']:.4f} | {g['speedup']:.0f}x | "
-                         f"{g['rmse_64']:.4f} |")
+                         f"{extra} | {g['rmse_64']:.4f} |")
     lines += ["", "### All results", "",
               "| mesh | res | method | ms | " + " | ".join(f"{c} RMSE / bias / p95" for c in RECEIVER_CLASSES)
               + " | mean RMSE |", "|---|---:|---|---:|" + "---|" * len(RECEIVER_CLASSES) + "---:|"]
@@ -297,7 +305,15 @@ def to_markdown(rows: list[dict], info: dict, default: str = DEFAULT_METHOD) -> 
     return "\n".join(lines) + "\n"
 
 
-def plot(rows: list[dict], path: Path, renderer: str) -> None:
+#: Curves drawn in the plot (all methods stay in the tables); None draws every method.
+PLOT_METHODS: Optional[tuple[str, ...]] = (
+    "willmott", "willmott-xself", "willmott-2s-xself", "average", "average-xself", "max",
+    "willmott@n0.5", "raycast-16", "raycast-64", "raycast-256", "raycast-16@n1", "raycast-64@n1",
+    "raycast-256@n1", "raycast-front-64",
+)
+
+
+def plot(rows: list[dict], path: Path, renderer: str, y_max: float = 0.3) -> None:
     """Mean RMSE against time (log axis), one curve per method through its resolutions."""
     import matplotlib
 
@@ -308,32 +324,41 @@ def plot(rows: list[dict], path: Path, renderer: str) -> None:
     panels = [("mean over meshes", summary(rows))] + [(m, [r for r in rows if r["mesh"] == m]) for m in meshes]
     cols = 3
     nrows = math.ceil(len(panels) / cols)
-    fig, axes = plt.subplots(nrows, cols, figsize=(5.2 * cols, 4.0 * nrows), squeeze=False)
-    methods = list(dict.fromkeys(r["method"] for r in rows))
+    fig, axes = plt.subplots(nrows, cols, figsize=(5.0 * cols + 2.6, 4.0 * nrows), squeeze=False)
+    methods = [m for m in dict.fromkeys(r["method"] for r in rows)
+               if PLOT_METHODS is None or m in PLOT_METHODS or m == DEFAULT_METHOD]
     cmap = plt.get_cmap("tab20")
+    clipped = set()
     for ax, (title, data) in zip(axes.ravel(), panels):
         for i, meth in enumerate(methods):
             pts = sorted((r["resolution"], r["time_ms"], r["mean_rmse"]) for r in data if r["method"] == meth)
             if not pts:
                 continue
+            if min(p[2] for p in pts) > y_max:
+                clipped.add(meth)
             ray = meth.startswith("raycast")
             ax.plot([p[1] for p in pts], [p[2] for p in pts], marker="s" if ray else "o",
-                    linestyle="--" if ray else "-", color="k" if ray and False else cmap(i % 20),
-                    linewidth=2.2 if ray or meth == DEFAULT_METHOD else 1.0, label=meth)
+                    linestyle="--" if ray else "-", color=cmap(i % 20),
+                    linewidth=2.6 if meth == DEFAULT_METHOD else 1.3, label=meth)
             for res, t, e in pts:
-                ax.annotate(str(res), (t, e), fontsize=6, xytext=(2, 2), textcoords="offset points")
+                if e <= y_max:
+                    ax.annotate(str(res), (t, e), fontsize=6, xytext=(2, 2), textcoords="offset points")
         ax.set_xscale("log")
+        ax.set_ylim(0.0, y_max)
         ax.set_title(title, fontsize=10)
         ax.set_xlabel("bake time (ms, log)")
-        ax.set_ylabel("mean RMSE of AO")
+        ax.set_ylabel("mean RMSE of AO (3 receiver classes)")
         ax.grid(True, which="both", alpha=0.3)
     for ax in axes.ravel()[len(panels):]:
         ax.axis("off")
-    axes[0, 0].legend(fontsize=6, ncol=2)
-    fig.suptitle(f"aogpu accuracy vs time (sweeps: {renderer}; ray casts: Embree on the CPU)", fontsize=11)
-    fig.tight_layout()
+    handles, labels = axes[0, 0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="center right", fontsize=8, title="method (points: 16/32/64³)")
+    note = f"; above {y_max}: {', '.join(sorted(clipped))}" if clipped else ""
+    fig.suptitle(f"aogpu: error against bake time (sweeps on {renderer}; ray casts: Embree on the CPU{note})",
+                 fontsize=10)
+    fig.tight_layout(rect=(0, 0, 1 - 2.6 / (5.0 * cols + 2.6), 0.96))
     with atomic_path(path, suffix=".png") as tmp:
-        fig.savefig(tmp, dpi=110, format="png")
+        fig.savefig(tmp, dpi=100, format="png")
     plt.close(fig)
 
 
@@ -343,9 +368,14 @@ def write_reports(rows: list[dict], info: dict, out_dir: Path) -> dict[str, Path
             out_dir.mkdir(parents=True)
         except OSError as exc:
             raise AogpuError(f"cannot create output folder {out_dir}: {exc}") from None
-    paths = {"csv": out_dir / "accuracy.csv", "md": out_dir / "accuracy.md", "png": out_dir / "accuracy.png"}
+    import json
+
+    paths = {"csv": out_dir / "accuracy.csv", "md": out_dir / "accuracy.md", "png": out_dir / "accuracy.png",
+             "json": out_dir / "accuracy.json"}
     with atomic_path(paths["csv"]) as tmp:
         tmp.write_text(to_csv(rows))
+    with atomic_path(paths["json"]) as tmp:
+        tmp.write_text(json.dumps({"info": info, "rows": rows}, indent=1))
     with atomic_path(paths["md"]) as tmp:
         tmp.write_text(to_markdown(rows, info))
     plot(rows, paths["png"], info["renderer"])
