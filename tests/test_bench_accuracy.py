@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 import trimesh
 
-pytest.importorskip("embreex")
+# embreex is in the test extra: a missing Embree is a broken install, so these fail rather than skip.
 
 from aogpu.bench.accuracy import errors, goal_check
 from aogpu.bench.raycast import bake_raycast, fibonacci_sphere

@@ -11,7 +11,7 @@ import trimesh
 from aogpu import groundtruth as gt
 from aogpu.mesh import load_mesh
 
-pytest.importorskip("embreex")
+# embreex is in the test extra: a missing Embree is a broken install, so these fail rather than skip.
 
 
 def _sphere(radius=1.0):
@@ -100,3 +100,9 @@ def test_cache_round_trip_and_key(tmp_path):
     ao, _ = gt.ambient_occlusion(inter, np.zeros((3, 3)), np.eye(3), rays=64)
     np.testing.assert_array_equal(ao, 1.0)
     assert math.isfinite(a.classes["air"].stderr.mean())
+
+
+def test_rays_go_through_embree():
+    from trimesh.ray.ray_pyembree import RayMeshIntersector
+
+    assert isinstance(gt.embree_intersector(_sphere()), RayMeshIntersector)
