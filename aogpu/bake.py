@@ -11,7 +11,7 @@ import numpy as np
 from . import __version__
 from .encode import encode, read_volume
 from .gl.context import Context, default_context
-from .grid import COMBINE_MODES, DEFAULT_EPS, Grid, Resolution, grown_bounds, parse_resolution
+from .grid import COMBINE_MODES, DEFAULT_COMBINE, DEFAULT_EPS, DEFAULT_EXCLUDE_SELF, Grid, Resolution, grown_bounds, parse_resolution
 from .errors import GridError
 from .mesh import Mesh, MeshSource, load_mesh
 from .sweep import combine_define, read_swept, sweep
@@ -70,7 +70,7 @@ def _stage(ctx: Context, timings: dict, name: str) -> Iterator[None]:
 
 def bake(mesh: MeshSource, resolution: Resolution = 32, *, eps: float = DEFAULT_EPS,
          bounds: Optional[Sequence[Sequence[float]]] = None, two_sided: bool = False,
-         combine: str = "willmott", exclude_self: bool = False, keep_octants: bool = False,
+         combine: str = DEFAULT_COMBINE, exclude_self: bool = DEFAULT_EXCLUDE_SELF, keep_octants: bool = False,
          context: Optional[Context] = None) -> AOVolume:
     """Bake a directional-occlusion volume on the GPU.
 

@@ -58,7 +58,7 @@ def cmd_bake(args: argparse.Namespace) -> int:
         raise OutputError(f"output {args.out} must end in .npz")
     ctx = Context(args.backend)
     volume = bake(args.mesh, args.resolution, eps=args.eps, two_sided=args.two_sided,
-                  combine=args.combine, context=ctx)
+                  combine=args.combine, exclude_self=not args.keep_self, context=ctx)
     nx, ny, nz = volume.resolution
     dropped = volume.settings["dropped_faces"]
     line = (f"{Path(args.mesh).name}: {volume.settings['faces']} faces"
@@ -154,7 +154,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("-r", "--resolution", type=_resolution, default=32, help="N or NX,NY,NZ (default 32)")
     p.add_argument("--eps", type=float, default=0.5, help="bounds growth parameter (default 0.5)")
     p.add_argument("--two-sided", action="store_true", help="seed back faces too")
-    p.add_argument("--combine", default="willmott", help="sweep combine function (willmott, average, max)")
+    p.add_argument("--combine", default="blend", help="sweep combine function (blend, willmott, average, max; "
+                   "default blend)")
+    p.add_argument("--keep-self", action="store_true",
+                   help="keep each cell's own seed in what it sees (Willmott's published sweep: "
+                   "--combine willmott --keep-self)")
     p.add_argument("-o", "--out", default=None, help="write the volume to OUT.npz")
     p.set_defaults(func=cmd_bake)
 

@@ -44,7 +44,13 @@ DIRECTION_EPSILON = 1e-4
 
 #: The sweep's combine functions, by name; the index is the GLSL ``AO_COMBINE`` value in
 #: ``shaders/bake/combine.glsl``.
-COMBINE_MODES = ("willmott", "average", "max")
+COMBINE_MODES = ("willmott", "average", "max", "blend")
+
+#: The default sweep: the ``blend`` combine with each cell's own seed left out. Chosen by
+#: ``aogpu bench accuracy`` (BENCHMARKS.md): lower mean RMSE than Willmott's published
+#: recurrence at 16, 32 and 64 cells, and, unlike it, no worse at 64 than at 32.
+DEFAULT_COMBINE = "blend"
+DEFAULT_EXCLUDE_SELF = True
 
 #: Default growth parameter of the bounds (Malmer et al. 2005; Willmott's tool uses 0.5).
 DEFAULT_EPS = 0.5

@@ -13,7 +13,7 @@ import numpy as np
 
 from .errors import GridError
 from .gl.context import Context
-from .grid import COMBINE_MODES, Grid, N_OCTANTS
+from .grid import COMBINE_MODES, DEFAULT_COMBINE, DEFAULT_EXCLUDE_SELF, Grid, N_OCTANTS
 
 
 def combine_define(combine: str) -> int:
@@ -34,8 +34,8 @@ def _local_size(grid: Grid) -> int:
     return size
 
 
-def sweep(ctx: Context, grid: Grid, seeds: moderngl.Buffer, combine: str = "willmott",
-          exclude_self: bool = False) -> moderngl.Buffer:
+def sweep(ctx: Context, grid: Grid, seeds: moderngl.Buffer, combine: str = DEFAULT_COMBINE,
+          exclude_self: bool = DEFAULT_EXCLUDE_SELF) -> moderngl.Buffer:
     """Run all 8 sweeps over ``seeds``; returns a new buffer of (8, nz, ny, nx) float32.
 
     ``exclude_self`` stores what each cell's upstream neighbours show it, without its own

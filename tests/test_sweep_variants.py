@@ -12,7 +12,7 @@ from aogpu.reference.sweep import sweep as ref_sweep
 from conftest import mesh_path
 
 
-@pytest.mark.parametrize("combine", ["willmott", "average", "max"])
+@pytest.mark.parametrize("combine", ["willmott", "average", "max", "blend"])
 @pytest.mark.parametrize("two_sided", [False, True])
 def test_exclude_self_gpu_matches_reference(ctx, combine, two_sided):
     path = mesh_path("teapot")
@@ -42,15 +42,38 @@ def test_exclude_self_is_combine_of_upstream_full_values(rng):
     a, b, c = full[1:, 1:, :-1], full[1:, :-1, 1:], full[:-1, 1:, 1:]
     np.testing.assert_allclose(out, (a + b + c - a * b * c) / 3.0, atol=1e-12)
     # And the kept-in sweep's value is exactly w + (1 - w) * out.
-    np.testing.assert_allclose(ref_sweep(seeds, "willmott")[7], w + (1 - w) * out, atol=1e-12)
+    np.testing.assert_allclose(ref_sweep(seeds, "willmott", exclude_self=False)[7], w + (1 - w) * out, atol=1e-12)
 
 
 def test_exclude_self_drops_own_seed_only():
     # A single seeded cell sees nothing of itself when its own seed is left out.
     seeds = np.zeros((8, 4, 4, 4))
     seeds[:, 1, 1, 1] = 0.5
-    kept = ref_sweep(seeds, "average")
+    kept = ref_sweep(seeds, "average", exclude_self=False)
     left = ref_sweep(seeds, "average", exclude_self=True)
     assert np.all(kept[:, 1, 1, 1] == 0.5)
     assert np.all(left[:, 1, 1, 1] == 0.0)
     assert left.max() > 0.0  # downstream cells still see it
+
+
+def test_default_is_blend_without_own_seed_and_willmott_stays_selectable(ctx):
+    from aogpu.grid import DEFAULT_COMBINE, DEFAULT_EXCLUDE_SELF
+
+    assert (DEFAULT_COMBINE, DEFAULT_EXCLUDE_SELF) == ("blend", True)
+    path = mesh_path("spot")
+    default = aogpu.bake(path, 10, keep_octants=True, context=ctx)
+    assert default.settings["combine"] == "blend" and default.settings["exclude_self"] is True
+    published = aogpu.bake(path, 10, combine="willmott", exclude_self=False, keep_octants=True, context=ctx)
+    ref = aogpu.reference.bake(path, 10, combine="willmott", exclude_self=False, keep_octants=True)
+    np.testing.assert_allclose(published.octants, ref.octants, atol=2e-6)
+    assert np.abs(default.octants - published.octants).max() > 1e-3
+
+
+def test_blend_lies_between_average_and_willmott(rng):
+    from aogpu.reference.sweep import COMBINE_FUNCTIONS
+
+    a, b, c = rng.random((3, 1000))
+    blend = COMBINE_FUNCTIONS["blend"](a, b, c)
+    assert np.all(COMBINE_FUNCTIONS["willmott"](a, b, c) <= blend + 1e-15)
+    assert np.all(blend <= COMBINE_FUNCTIONS["average"](a, b, c) + 1e-15)
+    np.testing.assert_allclose(blend, (a + b + c - a * b * c / 4) / 3)

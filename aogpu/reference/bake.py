@@ -8,7 +8,7 @@ from typing import Optional, Sequence
 import numpy as np
 
 from ..bake import bake_settings, check_settings, make_grid
-from ..grid import DEFAULT_EPS, Resolution
+from ..grid import DEFAULT_COMBINE, DEFAULT_EPS, DEFAULT_EXCLUDE_SELF, Resolution
 from ..mesh import MeshSource, load_mesh
 from ..voxelize import face_normals, grid_vertices
 from ..volume import AOVolume
@@ -19,7 +19,7 @@ from .voxelize import voxelize
 
 def bake(mesh: MeshSource, resolution: Resolution = 32, *, eps: float = DEFAULT_EPS,
          bounds: Optional[Sequence[Sequence[float]]] = None, two_sided: bool = False,
-         combine: str = "willmott", exclude_self: bool = False, keep_octants: bool = False) -> AOVolume:
+         combine: str = DEFAULT_COMBINE, exclude_self: bool = DEFAULT_EXCLUDE_SELF, keep_octants: bool = False) -> AOVolume:
     """Same arguments and result type as :func:`aogpu.bake`, computed in float64 numpy.
 
     The voxeliser sees the same float32 grid-space vertices as the GPU.

@@ -6,7 +6,7 @@ from typing import Callable
 
 import numpy as np
 
-from ..grid import COMBINE_MODES, N_OCTANTS, OCTANT_SIGNS
+from ..grid import COMBINE_MODES, DEFAULT_COMBINE, DEFAULT_EXCLUDE_SELF, N_OCTANTS, OCTANT_SIGNS
 
 
 def _willmott(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
@@ -21,11 +21,16 @@ def _max(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
     return np.maximum(a, np.maximum(b, c))
 
 
+def _blend(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
+    return (a + b + c - 0.25 * a * b * c) / 3.0
+
+
 #: Combine functions by name, the same set and order as ``aogpu.grid.COMBINE_MODES``.
 COMBINE_FUNCTIONS: dict[str, Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray]] = {
     "willmott": _willmott,
     "average": _average,
     "max": _max,
+    "blend": _blend,
 }
 assert tuple(COMBINE_FUNCTIONS) == COMBINE_MODES
 
@@ -66,7 +71,7 @@ def sweep_positive(seed: np.ndarray, combine: Callable, exclude_self: bool = Fal
     return seen_out if seen_out is not None else padded[1:, 1:, 1:]
 
 
-def sweep(seeds: np.ndarray, combine: str = "willmott", exclude_self: bool = False) -> np.ndarray:
+def sweep(seeds: np.ndarray, combine: str = DEFAULT_COMBINE, exclude_self: bool = DEFAULT_EXCLUDE_SELF) -> np.ndarray:
     """All 8 sweeps: seeds (8, nz, ny, nx) in [0, 1] to swept values (8, nz, ny, nx) float64."""
     fn = COMBINE_FUNCTIONS[combine]
     out = np.empty(seeds.shape, dtype=np.float64)

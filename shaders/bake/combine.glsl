@@ -3,6 +3,8 @@
 #define AO_COMBINE_WILLMOTT 0   // (a + b + c - abc) / 3: Willmott 2013
 #define AO_COMBINE_AVERAGE 1    // (a + b + c) / 3: the plain average
 #define AO_COMBINE_MAX 2        // max(a, b, c): an upper bound, for comparison
+#define AO_COMBINE_BLEND 3      // (a + b + c - abc / 4) / 3: Willmott's product term at a quarter
+                                // weight, between Willmott (1) and the average (0); see BENCHMARKS.md
 
 #ifndef AO_COMBINE
 #define AO_COMBINE AO_COMBINE_WILLMOTT
@@ -16,6 +18,8 @@ float aoCombine(float a, float b, float c)
     return (a + b + c) * (1.0 / 3.0);
 #elif AO_COMBINE == AO_COMBINE_MAX
     return max(a, max(b, c));
+#elif AO_COMBINE == AO_COMBINE_BLEND
+    return (a + b + c - 0.25 * a * b * c) * (1.0 / 3.0);
 #else
 #error "unknown AO_COMBINE"
 #endif
