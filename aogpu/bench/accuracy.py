@@ -27,11 +27,25 @@ from ..groundtruth import MESH_UP, RECEIVER_CLASSES, GroundTruthSet, ground_trut
 from ..mesh import Mesh, load_mesh
 from ..volume import AOVolume
 
-Evaluator = Callable[[AOVolume, np.ndarray, np.ndarray], np.ndarray]
+Evaluator = Callable[..., np.ndarray]  # (volume, points (N, 3), normals (N, 3), offset) -> (N,)
 
 
-def _exact(volume: AOVolume, points: np.ndarray, normals: np.ndarray) -> np.ndarray:
-    return evaluate.volume_occlusion(volume.data, volume.bounds, points, normals)
+def _evaluator(form_factor: Optional[str]) -> Evaluator:
+    """Evaluate with ``aogpu.evaluate.volume_occlusion``; the lookup offset is passed separately."""
+    params = inspect.signature(evaluate.volume_occlusion).parameters
+
+    def run(volume: AOVolume, points: np.ndarray, normals: np.ndarray, offset: float = 0.0) -> np.ndarray:
+        kwargs = {}
+        if form_factor is not None:
+            kwargs["form_factor"] = form_factor
+        if "normal_offset_texels" in params:
+            # The library moves lookups along the normal itself: make it exactly the named offset.
+            kwargs["normal_offset_texels"] = offset
+        else:
+            points = offset_points(volume, points, normals, offset)
+        return evaluate.volume_occlusion(volume.data, volume.bounds, points, normals, **kwargs)
+
+    return run
 
 
 def offset_points(volume: AOVolume, points: np.ndarray, normals: np.ndarray, cells: float) -> np.ndarray:
@@ -46,15 +60,14 @@ def offset_points(volume: AOVolume, points: np.ndarray, normals: np.ndarray, cel
 
 
 def evaluations() -> dict[str, Evaluator]:
-    """Evaluation modes available in this checkout: ``exact`` always.
-
-    Hook for an approximate evaluation: when ``aogpu.evaluate.volume_occlusion`` takes an
-    ``approximate`` keyword, ``approx`` is added and every sweep method is also run with it.
-    """
-    modes: dict[str, Evaluator] = {"exact": _exact}
-    if "approximate" in inspect.signature(evaluate.volume_occlusion).parameters:
-        modes["approx"] = lambda v, p, n: evaluate.volume_occlusion(v.data, v.bounds, p, n, approximate=True)
-    return modes
+    """Evaluation modes of this checkout: ``exact``, plus every other form factor
+    ``aogpu.evaluate.FORM_FACTORS`` names (the renderer's approximations), when it has them.
+    Sweep methods run once per mode; the bake is shared."""
+    params = inspect.signature(evaluate.volume_occlusion).parameters
+    if "form_factor" not in params:
+        return {"exact": _evaluator(None)}
+    names = tuple(getattr(evaluate, "FORM_FACTORS", ("exact",)))
+    return {name: _evaluator(name) for name in ("exact",) + tuple(n for n in names if n != "exact")}
 
 
 @dataclass(frozen=True)
@@ -210,7 +223,7 @@ def run(mesh_paths: Sequence[Path], methods: Sequence[Method], settings: Setting
         rmses = []
         for c in RECEIVER_CLASSES:
             gt = truths[m.name].classes[c]
-            est = modes[meth.evaluation](vol, offset_points(vol, gt.points, gt.normals, meth.offset), gt.normals)
+            est = modes[meth.evaluation](vol, gt.points, gt.normals, meth.offset)
             for k, v in errors(est, gt.ao).items():
                 row[f"{c}_{k}"] = v
             rmses.append(row[f"{c}_rmse"])
