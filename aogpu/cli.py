@@ -154,8 +154,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("-r", "--resolution", type=_resolution, default=32, help="N or NX,NY,NZ (default 32)")
     p.add_argument("--eps", type=float, default=0.5, help="bounds growth parameter (default 0.5)")
     p.add_argument("--two-sided", action="store_true", help="seed back faces too")
-    p.add_argument("--combine", default="blend", help="sweep combine function (blend, willmott, average, max; "
-                   "default blend)")
+    p.add_argument("--combine", default="scaled", help="sweep combine function (scaled, willmott, average, "
+                   "max, blend; default scaled)")
     p.add_argument("--keep-self", action="store_true",
                    help="keep each cell's own seed in what it sees (Willmott's published sweep: "
                    "--combine willmott --keep-self)")

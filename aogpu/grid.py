@@ -44,13 +44,30 @@ DIRECTION_EPSILON = 1e-4
 
 #: The sweep's combine functions, by name; the index is the GLSL ``AO_COMBINE`` value in
 #: ``shaders/bake/combine.glsl``.
-COMBINE_MODES = ("willmott", "average", "max", "blend")
+COMBINE_MODES = ("willmott", "average", "max", "blend", "scaled")
 
-#: The default sweep: the ``blend`` combine with each cell's own seed left out. Chosen by
+#: ``scaled`` is Willmott's combine at this many cells per axis; see :func:`combine_lambda`.
+SCALED_REFERENCE_CELLS = 16
+
+#: The default sweep: the ``scaled`` combine with each cell's own seed left out. Chosen by
 #: ``aogpu bench accuracy`` (BENCHMARKS.md): lower mean RMSE than Willmott's published
-#: recurrence at 16, 32 and 64 cells, and, unlike it, no worse at 64 than at 32.
-DEFAULT_COMBINE = "blend"
+#: recurrence at 16, 32 and 64 cells, and, unlike it, no worse at 64 than at 32 on average.
+DEFAULT_COMBINE = "scaled"
 DEFAULT_EXCLUDE_SELF = True
+
+
+def combine_lambda(resolution: "Resolution") -> float:
+    """Weight of the product term of the ``scaled`` combine, ``(a + b + c - lambda*abc) / 3``.
+
+    Behind an occluder the recurrence ``v' = v - lambda * v^3 / 3`` decays like
+    ``v ~ sqrt(3 / (2 * lambda * n))`` after ``n`` cells; with ``lambda`` proportional to the
+    cell size the decay is the same per distance across the box at every resolution. It is
+    Willmott's ``lambda = 1`` at 16 cells per axis (``SCALED_REFERENCE_CELLS``), ``16 / N``
+    above (``N`` the geometric mean of the cell counts), and never above 1.
+    """
+    nx, ny, nz = parse_resolution(resolution)
+    n = (nx * ny * nz) ** (1.0 / 3.0)
+    return min(1.0, SCALED_REFERENCE_CELLS / n)
 
 #: Default growth parameter of the bounds (Malmer et al. 2005; Willmott's tool uses 0.5).
 DEFAULT_EPS = 0.5

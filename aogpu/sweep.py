@@ -13,7 +13,7 @@ import numpy as np
 
 from .errors import GridError
 from .gl.context import Context
-from .grid import COMBINE_MODES, DEFAULT_COMBINE, DEFAULT_EXCLUDE_SELF, Grid, N_OCTANTS
+from .grid import COMBINE_MODES, DEFAULT_COMBINE, DEFAULT_EXCLUDE_SELF, Grid, N_OCTANTS, combine_lambda
 
 
 def combine_define(combine: str) -> int:
@@ -44,6 +44,8 @@ def sweep(ctx: Context, grid: Grid, seeds: moderngl.Buffer, combine: str = DEFAU
     shader = ctx.compute("bake/sweep_rows.comp",
                          {"AO_COMBINE": combine_define(combine), "SWEEP_LOCAL_SIZE": _local_size(grid),
                           "AO_EXCLUDE_SELF": int(bool(exclude_self))})
+    if combine == "scaled":
+        shader["u_combine_lambda"].value = combine_lambda(grid.resolution)
     swept = ctx.gl.buffer(reserve=4 * N_OCTANTS * grid.n_cells)
     seeds.bind_to_storage_buffer(0)
     swept.bind_to_storage_buffer(1)

@@ -25,7 +25,7 @@ def test_quick_bench_writes_table_csv_and_plot(tmp_path, monkeypatch, shared_mes
     assert "GL_RENDERER" in printed and "| method |" in printed
     rows = list(csv.DictReader(open(out / "accuracy.csv")))
     methods = {r["method"] for r in rows}
-    assert {"willmott", "willmott-xself", "blend-xself", "raycast-16"} <= methods
+    assert {"willmott", "willmott-xself", "scaled-xself", "raycast-16"} <= methods
     assert {r["mesh"] for r in rows} == {"spot", "plant2"}
     for r in rows:
         for c in ("ground", "surface", "air"):

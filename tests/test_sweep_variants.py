@@ -12,7 +12,7 @@ from aogpu.reference.sweep import sweep as ref_sweep
 from conftest import mesh_path
 
 
-@pytest.mark.parametrize("combine", ["willmott", "average", "max", "blend"])
+@pytest.mark.parametrize("combine", ["willmott", "average", "max", "blend", "scaled"])
 @pytest.mark.parametrize("two_sided", [False, True])
 def test_exclude_self_gpu_matches_reference(ctx, combine, two_sided):
     path = mesh_path("teapot")
@@ -59,10 +59,10 @@ def test_exclude_self_drops_own_seed_only():
 def test_default_is_blend_without_own_seed_and_willmott_stays_selectable(ctx):
     from aogpu.grid import DEFAULT_COMBINE, DEFAULT_EXCLUDE_SELF
 
-    assert (DEFAULT_COMBINE, DEFAULT_EXCLUDE_SELF) == ("blend", True)
+    assert (DEFAULT_COMBINE, DEFAULT_EXCLUDE_SELF) == ("scaled", True)
     path = mesh_path("spot")
     default = aogpu.bake(path, 10, keep_octants=True, context=ctx)
-    assert default.settings["combine"] == "blend" and default.settings["exclude_self"] is True
+    assert default.settings["combine"] == "scaled" and default.settings["exclude_self"] is True
     published = aogpu.bake(path, 10, combine="willmott", exclude_self=False, keep_octants=True, context=ctx)
     ref = aogpu.reference.bake(path, 10, combine="willmott", exclude_self=False, keep_octants=True)
     np.testing.assert_allclose(published.octants, ref.octants, atol=2e-6)
@@ -77,3 +77,28 @@ def test_blend_lies_between_average_and_willmott(rng):
     assert np.all(COMBINE_FUNCTIONS["willmott"](a, b, c) <= blend + 1e-15)
     assert np.all(blend <= COMBINE_FUNCTIONS["average"](a, b, c) + 1e-15)
     np.testing.assert_allclose(blend, (a + b + c - a * b * c / 4) / 3)
+
+
+def test_scaled_combine_lambda_follows_cell_size():
+    from aogpu.grid import combine_lambda
+    from aogpu.reference.sweep import sweep as ref
+
+    assert combine_lambda(8) == 1.0 and combine_lambda(16) == 1.0
+    assert combine_lambda(32) == pytest.approx(0.5) and combine_lambda(64) == pytest.approx(0.25)
+    assert combine_lambda((16, 64, 256)) == pytest.approx(16 / 64)  # geometric mean 64
+    # At 16 cells it is Willmott's recurrence exactly; at 32 it decays less behind a wall.
+    seeds = np.zeros((8, 16, 16, 16))
+    seeds[:, :, :, 0] = 1.0
+    np.testing.assert_allclose(ref(seeds, "scaled", False), ref(seeds, "willmott", False))
+    seeds32 = np.zeros((8, 32, 32, 32))
+    seeds32[:, :, :, 0] = 1.0
+    s, w = ref(seeds32, "scaled", False), ref(seeds32, "willmott", False)
+    assert np.all(s[7, :, :, 8] >= w[7, :, :, 8]) and s[7, 16, 16, 8] > w[7, 16, 16, 8] + 0.05
+
+
+def test_scaled_gpu_at_non_cubic_resolution(ctx):
+    path = mesh_path("plant2")
+    g = aogpu.bake(path, (40, 24, 36), keep_octants=True, context=ctx)
+    r = aogpu.reference.bake(path, (40, 24, 36), keep_octants=True)
+    assert g.settings["combine"] == "scaled"
+    np.testing.assert_allclose(g.octants, r.octants, atol=3e-6)

@@ -94,7 +94,7 @@ class Method:
 def sweep_variants() -> list[Method]:
     """The GPU sweep's variants: combine x one/two-sided seeds x own seed kept/left out."""
     out = []
-    for combine in ("willmott", "average", "max", "blend"):
+    for combine in ("willmott", "average", "max", "blend", "scaled"):
         for two_sided in (False, True):
             for exclude_self in (False, True):
                 name = combine + ("-2s" if two_sided else "") + ("-xself" if exclude_self else "")
@@ -110,7 +110,7 @@ def raycast_methods(rays: Sequence[int] = (16, 64, 256), front_only: bool = Fals
 
 
 #: The method ``aogpu.bake`` uses with its default arguments.
-DEFAULT_METHOD = "blend-xself"
+DEFAULT_METHOD = "scaled-xself"
 
 #: The ray-cast baseline at its best fixed lookup offset (see BENCHMARKS.md).
 STRONG_BASELINE = "raycast-64@n1"
@@ -124,7 +124,7 @@ def default_methods(quick: bool = False) -> list[Method]:
         methods = sweep_variants() + raycast_methods() + raycast_methods(front_only=True)
         # The lookup offset along the normal, for the published sweep and every baseline.
         methods += [m.with_(offset=off) for off in (0.5, 1.0) for m in methods
-                    if m.family == "raycast" or m.name in ("willmott", "willmott-xself", "average", "blend", DEFAULT_METHOD)]
+                    if m.family == "raycast" or m.name in ("willmott", "willmott-xself", "average", "blend-xself", DEFAULT_METHOD)]
     extra = []
     for mode in evaluations():
         if mode != "exact":
@@ -321,7 +321,7 @@ def to_markdown(rows: list[dict], info: dict, default: str = DEFAULT_METHOD) -> 
 #: Curves drawn in the plot (all methods stay in the tables); None draws every method.
 PLOT_METHODS: Optional[tuple[str, ...]] = (
     "willmott", "willmott-xself", "willmott-2s-xself", "average", "average-xself", "max", "blend",
-    "blend-xself", "blend-xself@n0.5",
+    "blend-xself", "scaled", "scaled-xself", "scaled-xself@n0.5",
     "willmott@n0.5", "raycast-16", "raycast-64", "raycast-256", "raycast-16@n1", "raycast-64@n1",
     "raycast-256@n1", "raycast-front-64",
 )

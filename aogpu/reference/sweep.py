@@ -6,7 +6,7 @@ from typing import Callable
 
 import numpy as np
 
-from ..grid import COMBINE_MODES, DEFAULT_COMBINE, DEFAULT_EXCLUDE_SELF, N_OCTANTS, OCTANT_SIGNS
+from ..grid import COMBINE_MODES, DEFAULT_COMBINE, DEFAULT_EXCLUDE_SELF, N_OCTANTS, OCTANT_SIGNS, combine_lambda
 
 
 def _willmott(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
@@ -25,12 +25,18 @@ def _blend(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
     return (a + b + c - 0.25 * a * b * c) / 3.0
 
 
+def _scaled(a: np.ndarray, b: np.ndarray, c: np.ndarray, lam: float = 1.0) -> np.ndarray:
+    # lam comes from aogpu.grid.combine_lambda(resolution); sweep() binds it.
+    return (a + b + c - lam * a * b * c) / 3.0
+
+
 #: Combine functions by name, the same set and order as ``aogpu.grid.COMBINE_MODES``.
 COMBINE_FUNCTIONS: dict[str, Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray]] = {
     "willmott": _willmott,
     "average": _average,
     "max": _max,
     "blend": _blend,
+    "scaled": _scaled,
 }
 assert tuple(COMBINE_FUNCTIONS) == COMBINE_MODES
 
@@ -74,6 +80,10 @@ def sweep_positive(seed: np.ndarray, combine: Callable, exclude_self: bool = Fal
 def sweep(seeds: np.ndarray, combine: str = DEFAULT_COMBINE, exclude_self: bool = DEFAULT_EXCLUDE_SELF) -> np.ndarray:
     """All 8 sweeps: seeds (8, nz, ny, nx) in [0, 1] to swept values (8, nz, ny, nx) float64."""
     fn = COMBINE_FUNCTIONS[combine]
+    if combine == "scaled":
+        nz, ny, nx = seeds.shape[1:]
+        lam = combine_lambda((nx, ny, nz))
+        fn = lambda a, b, c: _scaled(a, b, c, lam)  # noqa: E731
     out = np.empty(seeds.shape, dtype=np.float64)
     for o in range(N_OCTANTS):
         axes = _flip_axes(o)

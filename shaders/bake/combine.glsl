@@ -5,9 +5,17 @@
 #define AO_COMBINE_MAX 2        // max(a, b, c): an upper bound, for comparison
 #define AO_COMBINE_BLEND 3      // (a + b + c - abc / 4) / 3: Willmott's product term at a quarter
                                 // weight, between Willmott (1) and the average (0); see BENCHMARKS.md
+#define AO_COMBINE_SCALED 4     // (a + b + c - lambda * abc) / 3 with lambda = min(1, 16 / N) set by
+                                // the host (aogpu.grid.combine_lambda): the product term, which makes
+                                // occlusion decay behind occluders, scaled by the cell size so the
+                                // decay is the same per world distance at every resolution
 
 #ifndef AO_COMBINE
 #define AO_COMBINE AO_COMBINE_WILLMOTT
+#endif
+
+#if AO_COMBINE == AO_COMBINE_SCALED
+uniform float u_combine_lambda;
 #endif
 
 float aoCombine(float a, float b, float c)
@@ -20,6 +28,8 @@ float aoCombine(float a, float b, float c)
     return max(a, max(b, c));
 #elif AO_COMBINE == AO_COMBINE_BLEND
     return (a + b + c - 0.25 * a * b * c) * (1.0 / 3.0);
+#elif AO_COMBINE == AO_COMBINE_SCALED
+    return (a + b + c - u_combine_lambda * a * b * c) * (1.0 / 3.0);
 #else
 #error "unknown AO_COMBINE"
 #endif
