@@ -11,8 +11,8 @@ import numpy as np
 from . import __version__
 from .encode import encode, read_volume
 from .gl.context import Context, default_context
-from .grid import (DEFAULT_EPS, N_OCTANTS, CellSize, Grid, Longest, Resolution, fitted_grid, grown_bounds,
-                   parse_resolution)
+from .grid import (DEFAULT_COMBINE, DEFAULT_EPS, DEFAULT_EXCLUDE_SELF, N_OCTANTS, CellSize, Grid, Longest,
+                   Resolution, fitted_grid, grown_bounds, parse_resolution)
 from .cache import BakeCache, bake_key
 from .errors import GPUError, GridError
 from .memory import estimate_memory, format_bytes, resolve_budget
@@ -44,10 +44,11 @@ def make_grid(mesh: Mesh, resolution: Resolution = 32, eps: float = DEFAULT_EPS,
 
 
 def bake_settings(mesh: Mesh, grid: Grid, *, eps: float, explicit_bounds: bool, two_sided: bool,
-                  combine: str, method: str) -> dict:
+                  combine: str, exclude_self: bool, method: str) -> dict:
     return {
         "method": method,
         "combine": combine,
+        "exclude_self": bool(exclude_self),
         "two_sided": bool(two_sided),
         "eps": None if explicit_bounds else float(eps),
         "bounds_mode": "explicit" if explicit_bounds else "grown",
@@ -120,7 +121,7 @@ def _stage(ctx: Context, timings: dict, name: str) -> Iterator[None]:
 
 def bake(mesh: MeshSource, resolution: Resolution = 32, *, eps: float = DEFAULT_EPS,
          bounds: Optional[Sequence[Sequence[float]]] = None, two_sided: bool = False,
-         combine: str = "willmott", keep_octants: bool = False,
+         combine: str = DEFAULT_COMBINE, exclude_self: bool = DEFAULT_EXCLUDE_SELF, keep_octants: bool = False,
          voxelize_method: Optional[str] = None, sweep_method: Optional[str] = None,
          skip_empty: bool = True, cache: Optional["BakeCache"] = None,
          context: Optional[Context] = None, memory_budget: Optional[object] = None) -> AOVolume:
@@ -129,7 +130,8 @@ def bake(mesh: MeshSource, resolution: Resolution = 32, *, eps: float = DEFAULT_
     ``mesh``: a path, ``trimesh.Trimesh`` or ``(vertices, faces)``. ``resolution``: int or
     ``(nx, ny, nz)``. ``eps`` grows the mesh box (ignored with explicit ``bounds``, (2, 3)
     mesh units). ``two_sided`` seeds back faces too. ``combine`` names the sweep's combine
-    function (see ``aogpu.grid.COMBINE_MODES``). ``voxelize_method`` is ``"raster"`` or
+    function (see ``aogpu.grid.COMBINE_MODES``); ``exclude_self`` leaves each cell's own seed
+    out of what receivers there see (Willmott's self-occlusion-free variant). ``voxelize_method`` is ``"raster"`` or
     ``"columns"`` and ``sweep_method`` ``"rows"`` or ``"planes"`` (defaults: per device, see
     ``choose_method`` in :mod:`aogpu.voxelize` and :mod:`aogpu.sweep`). ``skip_empty`` lets
     the sweep skip cells upstream of the mesh's box (identical results). With a
@@ -147,7 +149,7 @@ def bake(mesh: MeshSource, resolution: Resolution = 32, *, eps: float = DEFAULT_
     for _ in range(8):  # clear errors left by earlier, unrelated GL calls
         if ctx.gl.error == "GL_NO_ERROR":
             break
-    key = bake_key(m, grid, two_sided, combine, keep_octants) if cache is not None else None
+    key = bake_key(m, grid, two_sided, combine, exclude_self, keep_octants) if cache is not None else None
     if cache is not None:
         start = time.perf_counter()
         hit = cache.get(key)
@@ -156,10 +158,11 @@ def bake(mesh: MeshSource, resolution: Resolution = 32, *, eps: float = DEFAULT_
             return hit
     methods = (voxelize_stage.choose_method(ctx, voxelize_method), sweep_stage.choose_method(ctx, sweep_method))
     timings: dict[str, float] = {}
-    data, octants = _run_stages(ctx, grid, m, methods, two_sided, combine, keep_octants, skip_empty, timings)
+    data, octants = _run_stages(ctx, grid, m, methods, two_sided, combine, exclude_self, keep_octants, skip_empty,
+                                timings)
     timings["total"] = sum(timings[s] for s in STAGES)
     settings = bake_settings(m, grid, eps=eps, explicit_bounds=bounds is not None, two_sided=two_sided,
-                             combine=combine, method="gpu-sweep")
+                             combine=combine, exclude_self=exclude_self, method="gpu-sweep")
     settings["gl_renderer"] = ctx.renderer
     settings["voxelize_method"], settings["sweep_method"] = methods
     volume = AOVolume(data=data, bounds=grid.bounds.copy(), settings=settings, octants=octants,
@@ -170,6 +173,7 @@ def bake(mesh: MeshSource, resolution: Resolution = 32, *, eps: float = DEFAULT_
 
 
 def _run_stages(ctx: Context, grid: Grid, m: Mesh, methods: tuple[str, str], two_sided: bool, combine: str,
+                exclude_self: bool,
                 keep_octants: bool, skip_empty: bool, timings: dict) -> tuple[np.ndarray, Optional[np.ndarray]]:
     resources = []
     try:
@@ -181,7 +185,8 @@ def _run_stages(ctx: Context, grid: Grid, m: Mesh, methods: tuple[str, str], two
             coverage = voxelize(ctx, grid, mesh_gpu, two_sided)
             resources.append(coverage)
         with _stage(ctx, timings, "sweep"):
-            swept = sweep(ctx, grid, coverage.seeds, combine, occupied=box, method=methods[1])
+            swept = sweep(ctx, grid, coverage.seeds, combine, occupied=box, method=methods[1],
+                          exclude_self=exclude_self)
             resources.append(swept)
         with _stage(ctx, timings, "encode"):
             texture = encode(ctx, grid, swept)

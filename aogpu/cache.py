@@ -23,13 +23,15 @@ from .mesh import Mesh
 from .volume import AOVolume, load
 
 
-def bake_key(mesh: Mesh, grid: Grid, two_sided: bool, combine: str, keep_octants: bool) -> str:
+def bake_key(mesh: Mesh, grid: Grid, two_sided: bool, combine: str, exclude_self: bool,
+             keep_octants: bool) -> str:
     payload = {
         "mesh": mesh.digest,
         "bounds": np.asarray(grid.bounds, dtype=np.float64).tobytes().hex(),
         "resolution": list(grid.resolution),
         "two_sided": bool(two_sided),
         "combine": combine,
+        "exclude_self": bool(exclude_self),
         "octants": bool(keep_octants),
     }
     return hashlib.sha256(json.dumps(payload, sort_keys=True).encode()).hexdigest()

@@ -16,7 +16,9 @@ FORM_FACTORS = ("exact", "fast")
 DEFAULT_BORDER_FADE_TEXELS = 3.0
 
 #: Default ``AO_NORMAL_OFFSET_TEXELS``: the volume is read this many texels out along the normal.
-DEFAULT_NORMAL_OFFSET_TEXELS = 1.0
+#: 0: the default bake leaves each cell's own seed out, so reading at the point shows no
+#: self-occlusion, and an offset of 1 texel measured worse (BENCHMARKS.md, accuracy).
+DEFAULT_NORMAL_OFFSET_TEXELS = 0.0
 
 
 def small_cap_form_factor(cos_theta: np.ndarray, cos_alpha: np.ndarray) -> np.ndarray:

@@ -19,7 +19,7 @@ from .bake import bake_settings, check_settings, make_grid
 from .encode import encode, read_volume
 from .errors import MeshError
 from .gl.context import Context, default_context
-from .grid import DEFAULT_EPS, Grid, Resolution
+from .grid import DEFAULT_COMBINE, DEFAULT_EPS, DEFAULT_EXCLUDE_SELF, Grid, Resolution
 from .mesh import Mesh, MeshSource, load_mesh
 from .sweep import choose_method as choose_sweep
 from .sweep import read_swept, sweep
@@ -55,12 +55,13 @@ class LiveBake:
 
     def __init__(self, mesh: MeshSource, resolution: Resolution = 32, *, eps: float = DEFAULT_EPS,
                  bounds: Optional[Sequence[Sequence[float]]] = None, two_sided: bool = False,
-                 combine: str = "willmott", context: Optional[Context] = None) -> None:
+                 combine: str = DEFAULT_COMBINE, exclude_self: bool = DEFAULT_EXCLUDE_SELF,
+                 context: Optional[Context] = None) -> None:
         self.mesh = load_mesh(mesh)
         self.grid = make_grid(self.mesh, resolution, eps, bounds)
         self.ctx = context or default_context()
         check_settings(combine, self.grid, self.ctx)
-        self.two_sided, self.combine, self.eps = two_sided, combine, eps
+        self.two_sided, self.combine, self.exclude_self, self.eps = two_sided, combine, exclude_self, eps
         self.explicit_bounds = bounds is not None
         self._faces = self.mesh.faces.copy()  # the topology every update must keep
         self.ctx.make_current()
@@ -93,7 +94,8 @@ class LiveBake:
     def _full(self) -> None:
         self.coverage = self._voxelize(self.mesh, None)
         self.swept = sweep(self.ctx, self.grid, self.coverage.seeds, self.combine,
-                           occupied=occupied_box(self.grid, self.mesh), method=choose_sweep(self.ctx))
+                           occupied=occupied_box(self.grid, self.mesh), method=choose_sweep(self.ctx),
+                           exclude_self=self.exclude_self)
         self._encode()
 
     def update(self, vertices: np.ndarray) -> dict[str, float]:
@@ -126,7 +128,7 @@ class LiveBake:
                 self._voxelize(subset, self.coverage)
         with self._timed("sweep"):
             sweep(self.ctx, self.grid, self.coverage.seeds, self.combine, occupied=dirty,
-                  method=choose_sweep(self.ctx), out=self.swept)
+                  method=choose_sweep(self.ctx), out=self.swept, exclude_self=self.exclude_self)
         with self._timed("encode"):
             self._encode()
         self.mesh = new_mesh
@@ -138,7 +140,8 @@ class LiveBake:
         data = read_volume(self.grid, self.texture)
         octants = read_swept(self.grid, self.swept) if keep_octants else None
         settings = bake_settings(self.mesh, self.grid, eps=self.eps, explicit_bounds=self.explicit_bounds,
-                                 two_sided=self.two_sided, combine=self.combine, method="gpu-sweep-live")
+                                 two_sided=self.two_sided, combine=self.combine, exclude_self=self.exclude_self,
+                                 method="gpu-sweep-live")
         return AOVolume(data=data, bounds=self.grid.bounds.copy(), settings=settings, octants=octants,
                         timings=dict(self.timings))
 

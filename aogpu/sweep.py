@@ -26,7 +26,7 @@ import numpy as np
 
 from .errors import GridError
 from .gl.context import Context
-from .grid import COMBINE_MODES, Grid, N_OCTANTS
+from .grid import COMBINE_MODES, DEFAULT_COMBINE, DEFAULT_EXCLUDE_SELF, Grid, N_OCTANTS, combine_lambda
 
 SWEEP_METHODS = ("rows", "planes")
 
@@ -81,10 +81,13 @@ def full_box(grid: Grid) -> np.ndarray:
     return np.array([[0, 0, 0], np.array(grid.resolution) - 1])
 
 
-def sweep(ctx: Context, grid: Grid, seeds: moderngl.Buffer, combine: str = "willmott",
+def sweep(ctx: Context, grid: Grid, seeds: moderngl.Buffer, combine: str = DEFAULT_COMBINE,
           occupied: Optional[np.ndarray] = None, method: Optional[str] = None,
-          out: Optional[moderngl.Buffer] = None) -> moderngl.Buffer:
+          out: Optional[moderngl.Buffer] = None, exclude_self: bool = DEFAULT_EXCLUDE_SELF) -> moderngl.Buffer:
     """Run all 8 sweeps over ``seeds``; returns the (8, nz, ny, nx) float32 buffer.
+
+    ``exclude_self`` stores what each cell's upstream neighbours show it, without its own
+    seed (Willmott's self-occlusion-free variant).
 
     ``occupied`` is an inclusive (2, 3) cell box, (x, y, z) order (``lo > hi``: empty). Cells
     whose upstream cone misses it are not computed and keep the output buffer's value. Into
@@ -100,13 +103,15 @@ def sweep(ctx: Context, grid: Grid, seeds: moderngl.Buffer, combine: str = "will
             swept.clear()  # skipped cells must read as 0
     seeds.bind_to_storage_buffer(0)
     swept.bind_to_storage_buffer(1)
-    defines = {"AO_COMBINE": combine_define(combine)}
+    defines = {"AO_COMBINE": combine_define(combine), "AO_EXCLUDE_SELF": int(bool(exclude_self))}
     if method == "rows":
         defines["SWEEP_LOCAL_SIZE"] = _local_size(grid)
         shader = ctx.compute("bake/sweep_rows.comp", defines)
     else:
         shader = ctx.compute("bake/sweep_planes.comp", defines)
     shader["u_res"].value = grid.resolution
+    if combine == "scaled":
+        shader["u_combine_lambda"].value = combine_lambda(grid.resolution)
     shader["u_occupied_lo"].value = tuple(int(v) for v in box[0])
     shader["u_occupied_hi"].value = tuple(int(v) for v in box[1])
     if method == "rows":

@@ -13,7 +13,7 @@ import numpy as np
 from hypothesis import HealthCheck, settings
 from hypothesis import strategies as st
 
-from aogpu.grid import Grid, N_OCTANTS
+from aogpu.grid import DEFAULT_COMBINE, DEFAULT_EXCLUDE_SELF, Grid, N_OCTANTS
 from aogpu.sweep import read_swept, sweep
 
 _COMMON = dict(derandomize=True, database=None, deadline=None, print_blob=True,
@@ -111,7 +111,8 @@ def unit_grid(res: tuple[int, int, int]) -> Grid:
     return Grid.make([[0.0, 0.0, 0.0], [1.0, 1.0, 1.0]], res)
 
 
-def gpu_sweep(ctx, seeds: np.ndarray, combine: str = "willmott") -> np.ndarray:
+def gpu_sweep(ctx, seeds: np.ndarray, combine: str = DEFAULT_COMBINE,
+              exclude_self: bool = DEFAULT_EXCLUDE_SELF) -> np.ndarray:
     """Run the GPU sweep stage on seeds (8, nz, ny, nx) float32; returns (8, nz, ny, nx) float32."""
     nz, ny, nx = seeds.shape[1:]
     grid = unit_grid((nx, ny, nz))
@@ -119,7 +120,7 @@ def gpu_sweep(ctx, seeds: np.ndarray, combine: str = "willmott") -> np.ndarray:
     buf = ctx.gl.buffer(np.ascontiguousarray(seeds, dtype=np.float32).tobytes())
     swept = None
     try:
-        swept = sweep(ctx, grid, buf, combine)
+        swept = sweep(ctx, grid, buf, combine, exclude_self=exclude_self)
         return read_swept(grid, swept)
     finally:
         buf.release()
@@ -217,8 +218,8 @@ def assert_encoded(data: np.ndarray, swept: np.ndarray, factor: float = 1.0) -> 
     assert np.all(err <= tol), f"encode error {float((err - tol).max()):.3g} above tolerance"
 
 
-def reference_bracket(mesh, grid, two_sided: bool = False, combine: str = "willmott",
-                      margin: float = 1e-5) -> tuple[np.ndarray, np.ndarray]:
+def reference_bracket(mesh, grid, two_sided: bool = False, combine: str = DEFAULT_COMBINE,
+                      margin: float = 1e-5, exclude_self: bool = DEFAULT_EXCLUDE_SELF) -> tuple[np.ndarray, np.ndarray]:
     """Float64 swept values (8, nz, ny, nx) for cells shrunk and grown by ``margin`` cells.
 
     The GPU's float32 coverage test can go either way for a triangle that grazes a cell; the
@@ -234,12 +235,13 @@ def reference_bracket(mesh, grid, two_sided: bool = False, combine: str = "willm
     normals = face_normals(mesh)
     lo, _ = ref_voxelize(grid, gv, mesh.faces, normals, two_sided, half=0.5 - margin)
     hi, _ = ref_voxelize(grid, gv, mesh.faces, normals, two_sided, half=0.5 + margin)
-    return ref_sweep(lo, combine), ref_sweep(hi, combine)
+    return ref_sweep(lo, combine, exclude_self), ref_sweep(hi, combine, exclude_self)
 
 
-def assert_in_bracket(volume, mesh, two_sided: bool = False, combine: str = "willmott") -> None:
+def assert_in_bracket(volume, mesh, two_sided: bool = False, combine: str = DEFAULT_COMBINE,
+                      exclude_self: bool = DEFAULT_EXCLUDE_SELF) -> None:
     """GPU octants within the reference bracket, and the data their encode."""
-    lo, hi = reference_bracket(mesh, volume.grid, two_sided, combine)
+    lo, hi = reference_bracket(mesh, volume.grid, two_sided, combine, exclude_self=exclude_self)
     # The GPU seed is computed from a float32 normal in float32: up to ~2e-7 from float64.
     tol = sweep_tolerance(volume.resolution) + 1e-6
     assert np.all(volume.octants >= lo - tol), float((lo - volume.octants).max())

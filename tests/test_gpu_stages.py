@@ -151,11 +151,12 @@ def test_voxelize_method_choice(ctx, monkeypatch):
         choose_method(ctx, "splat")
 
 
-def run_sweep(ctx, seeds: np.ndarray, combine: str, method: str = "rows", occupied=None) -> np.ndarray:
+def run_sweep(ctx, seeds: np.ndarray, combine: str, method: str = "rows", occupied=None,
+              exclude_self: bool = True) -> np.ndarray:
     _, nz, ny, nx = seeds.shape
     grid = Grid.make([[0, 0, 0], [nx, ny, nz]], (nx, ny, nz))
     buf = ctx.gl.buffer(np.ascontiguousarray(seeds, dtype=np.float32).tobytes())
-    out = sweep(ctx, grid, buf, combine, occupied=occupied, method=method)
+    out = sweep(ctx, grid, buf, combine, occupied=occupied, method=method, exclude_self=exclude_self)
     try:
         return read_swept(grid, out)
     finally:
@@ -163,13 +164,14 @@ def run_sweep(ctx, seeds: np.ndarray, combine: str, method: str = "rows", occupi
         out.release()
 
 
+@pytest.mark.parametrize("exclude_self", [True, False])
 @pytest.mark.parametrize("method", SWEEP_METHODS)
 @pytest.mark.parametrize("combine", COMBINE_MODES)
-@pytest.mark.parametrize("shape", [(9, 33, 17), (1, 1, 1), (5, 1, 12), (16, 16, 16)])
-def test_sweep_synthetic_grids(ctx, rng, combine, shape, method):
+@pytest.mark.parametrize("shape", [(9, 33, 17), (1, 1, 1), (5, 1, 12), (40, 40, 40)])
+def test_sweep_synthetic_grids(ctx, rng, combine, shape, method, exclude_self):
     seeds = (rng.uniform(0, 1, (8,) + shape) * (rng.uniform(0, 1, (8,) + shape) < 0.2)).astype(np.float32)
-    np.testing.assert_allclose(run_sweep(ctx, seeds, combine, method), ref.sweep(seeds, combine),
-                               rtol=0, atol=VALUE_TOL)
+    np.testing.assert_allclose(run_sweep(ctx, seeds, combine, method, exclude_self=exclude_self),
+                               ref.sweep(seeds, combine, exclude_self), rtol=0, atol=VALUE_TOL)
 
 
 @pytest.mark.parametrize("method", SWEEP_METHODS)
@@ -211,8 +213,14 @@ def test_bake_layouts_and_skips_agree_bit_for_bit(ctx):
 
 def test_sweep_solid_and_empty(ctx):
     shape = (8, 24, 24, 24)
-    np.testing.assert_array_equal(run_sweep(ctx, np.zeros(shape, np.float32), "willmott"), 0.0)
-    np.testing.assert_array_equal(run_sweep(ctx, np.ones(shape, np.float32), "willmott"), 1.0)
+    np.testing.assert_array_equal(run_sweep(ctx, np.zeros(shape, np.float32), "scaled"), 0.0)
+    full = np.ones(shape, np.float32)
+    np.testing.assert_array_equal(run_sweep(ctx, full, "willmott", exclude_self=False), 1.0)
+    # Leaving its own seed out, a solid cell sees Willmott's C(1, 1, 1) = 2/3 from its three
+    # full upstream neighbours (octant 7 runs along +x+y+z); the grid's first cell sees none.
+    seen = run_sweep(ctx, full, "willmott")
+    np.testing.assert_allclose(seen[7, 1:, 1:, 1:], 2.0 / 3.0, rtol=0, atol=1e-7)
+    assert seen[7, 0, 0, 0] == 0.0
 
 
 def assert_encoded_close(got: np.ndarray, want: np.ndarray, swept: np.ndarray):

@@ -6,15 +6,17 @@ import numpy as np
 import pytest
 
 from aogpu import evaluate
-from aogpu.grid import DIRECTION_EPSILON, OCTANT_SIGNS, Grid
+from aogpu.grid import DIRECTION_EPSILON, OCTANT_SIGNS, Grid, combine_lambda
 from aogpu.reference import encode, sweep, triangles_touch_boxes, voxelize
 from aogpu.reference.sweep import COMBINE_FUNCTIONS
 
 
-def naive_sweep(seeds: np.ndarray, combine) -> np.ndarray:
-    """Triple loop in the traversal order of the reference C++ tool."""
+def naive_sweep(seeds: np.ndarray, combine, exclude_self: bool = False) -> np.ndarray:
+    """Triple loop in the traversal order of the reference C++ tool; with ``exclude_self``
+    each cell reports C(a', b', c') of its neighbours' full values (Willmott's variant)."""
     _, nz, ny, nx = seeds.shape
     out = np.zeros(seeds.shape)
+    seen_out = np.zeros(seeds.shape)
     for o in range(8):
         sx, sy, sz = OCTANT_SIGNS[o].astype(int)
         xs = range(nx) if sx > 0 else range(nx - 1, -1, -1)
@@ -28,15 +30,22 @@ def naive_sweep(seeds: np.ndarray, combine) -> np.ndarray:
                         return out[o, zz, yy, xx] if inside else 0.0
                     a, b, c = up(z, y, x - sx), up(z, y - sy, x), up(z - sz, y, x)
                     w = seeds[o, z, y, x]
-                    out[o, z, y, x] = w + (1 - w) * combine(a, b, c)
-    return out
+                    seen_out[o, z, y, x] = combine(a, b, c)
+                    out[o, z, y, x] = w + (1 - w) * seen_out[o, z, y, x]
+    return seen_out if exclude_self else out
 
 
+@pytest.mark.parametrize("exclude_self", [False, True])
 @pytest.mark.parametrize("combine", sorted(COMBINE_FUNCTIONS))
-@pytest.mark.parametrize("shape", [(3, 4, 5), (1, 1, 6), (2, 7, 1)])
-def test_sweep_matches_naive_loops(rng, combine, shape):
+@pytest.mark.parametrize("shape", [(3, 4, 5), (1, 1, 6), (2, 7, 1), (20, 20, 20)])
+def test_sweep_matches_naive_loops(rng, combine, shape, exclude_self):
     seeds = rng.uniform(0, 1, (8,) + shape) * (rng.uniform(0, 1, (8,) + shape) < 0.3)
-    np.testing.assert_allclose(sweep(seeds, combine), naive_sweep(seeds, COMBINE_FUNCTIONS[combine]),
+    fn = COMBINE_FUNCTIONS[combine]
+    if combine == "scaled":  # lambda = min(1, 16 / N): 1 below 16 cells, 0.8 at 20^3
+        lam = combine_lambda(shape[::-1])
+        assert lam == pytest.approx(0.8 if shape == (20, 20, 20) else 1.0, rel=1e-12)
+        fn = lambda a, b, c: (a + b + c - lam * a * b * c) / 3.0  # noqa: E731
+    np.testing.assert_allclose(sweep(seeds, combine, exclude_self), naive_sweep(seeds, fn, exclude_self),
                                rtol=0, atol=1e-12)
 
 

@@ -13,7 +13,7 @@ from hypothesis import strategies as st
 
 import aogpu
 import aogpu.reference as ref
-from aogpu.grid import N_OCTANTS, OCTANT_SIGNS
+from aogpu.grid import DEFAULT_COMBINE, DEFAULT_EXCLUDE_SELF, N_OCTANTS, OCTANT_SIGNS
 
 from robust_helpers import (CELL, SEED_MAX, assert_encoded, encode_tolerance, assert_in_bracket, assert_volume_valid, ci,
                             coverage_grids, gpu_encode, gpu_sweep, lattice_bounds, lattice_soups,
@@ -24,30 +24,31 @@ COMBINES = st.sampled_from(aogpu.grid.COMBINE_MODES)
 
 
 # -- sweep and encode stages on random coverage grids -------------------------------------------
-def check_sweep_stage(ctx, seeds: np.ndarray, combine: str) -> None:
-    swept = gpu_sweep(ctx, seeds, combine)
+def check_sweep_stage(ctx, seeds: np.ndarray, combine: str, exclude_self: bool) -> None:
+    swept = gpu_sweep(ctx, seeds, combine, exclude_self)
     assert np.all(np.isfinite(swept)) and swept.min() >= 0.0 and swept.max() <= 1.0
-    expected = ref.sweep(seeds, combine)
+    expected = ref.sweep(seeds, combine, exclude_self)
     res = seeds.shape[:0:-1]
     np.testing.assert_allclose(swept, expected, rtol=0, atol=sweep_tolerance(res))
-    # A swept value never falls below its own seed: v = w + (1 - w) C with C >= 0.
-    assert np.all(swept >= seeds)
+    if not exclude_self:
+        # A swept value never falls below its own seed: v = w + (1 - w) C with C >= 0.
+        assert np.all(swept >= seeds)
     data = gpu_encode(ctx, swept)
     assert_volume_valid(data, swept)
     assert_encoded(data, swept)
 
 
 @ci(300)
-@given(seeds=coverage_grids(), combine=COMBINES)
-def test_sweep_and_encode_on_random_grids(ctx, seeds, combine):
-    check_sweep_stage(ctx, seeds, combine)
+@given(seeds=coverage_grids(), combine=COMBINES, exclude_self=st.booleans())
+def test_sweep_and_encode_on_random_grids(ctx, seeds, combine, exclude_self):
+    check_sweep_stage(ctx, seeds, combine, exclude_self)
 
 
 @pytest.mark.stress
 @stress(3000)
-@given(seeds=coverage_grids(max_side=40), combine=COMBINES)
-def test_sweep_and_encode_on_random_grids_stress(ctx, seeds, combine):
-    check_sweep_stage(ctx, seeds, combine)
+@given(seeds=coverage_grids(max_side=40), combine=COMBINES, exclude_self=st.booleans())
+def test_sweep_and_encode_on_random_grids_stress(ctx, seeds, combine, exclude_self):
+    check_sweep_stage(ctx, seeds, combine, exclude_self)
 
 
 def check_sweep_monotone(ctx, seeds: np.ndarray, extra: np.ndarray, combine: str) -> None:
@@ -212,7 +213,8 @@ def bake_checked(ctx, mesh, res, **kw) -> aogpu.AOVolume:
     """A GPU bake that must be valid and inside the float64 reference's bracket."""
     vol = aogpu.bake(mesh, res, context=ctx, keep_octants=True, **kw)
     assert_volume_valid(vol.data, vol.octants)
-    assert_in_bracket(vol, aogpu.load_mesh(mesh), kw.get("two_sided", False), kw.get("combine", "willmott"))
+    assert_in_bracket(vol, aogpu.load_mesh(mesh), kw.get("two_sided", False), kw.get("combine", DEFAULT_COMBINE),
+                      kw.get("exclude_self", DEFAULT_EXCLUDE_SELF))
     return vol
 
 
@@ -307,7 +309,7 @@ def test_small_odd_and_non_cubic_resolutions(ctx, res):
 def test_solid_and_empty_grids(ctx, fill):
     res = (19, 23, 17)
     seeds = np.full((N_OCTANTS, 17, 23, 19), fill, dtype=np.float32)
-    swept = gpu_sweep(ctx, seeds)
+    swept = gpu_sweep(ctx, seeds, "willmott", exclude_self=False)  # the published recurrence
     data = gpu_encode(ctx, swept)
     assert_volume_valid(data, swept)
     if fill == 0.0:  # nothing at all: exactly zero, and the direction guard gives no NaN
@@ -315,7 +317,7 @@ def test_solid_and_empty_grids(ctx, fill):
     elif fill == 1.0:  # v = 1 + 0 * C: exactly 1 everywhere, D = 0, W = 1
         assert np.all(swept == 1.0) and np.all(data[..., 3] == 1.0) and not data[..., :3].any()
     else:
-        np.testing.assert_allclose(swept, ref.sweep(seeds), rtol=0, atol=sweep_tolerance(res))
+        np.testing.assert_allclose(swept, ref.sweep(seeds, "willmott", False), rtol=0, atol=sweep_tolerance(res))
 
 
 @pytest.mark.parametrize("res", [(256, 1, 1), (1, 256, 1), (1, 1, 256), (256, 8, 8), (8, 8, 256),
@@ -351,7 +353,7 @@ def test_long_sweep_at_the_storage_limit(ctx):
     rng = np.random.default_rng(7)
     seeds = np.where(rng.random((N_OCTANTS, nz, ny, nx), dtype=np.float32) < 0.002,
                      np.float32(SEED_MAX), np.float32(0.0))
-    swept = gpu_sweep(ctx, seeds)
+    swept = gpu_sweep(ctx, seeds, "willmott", exclude_self=False)  # the published recurrence
     assert np.all(np.isfinite(swept)) and swept.min() >= 0.0 and swept.max() <= 1.0
     assert np.all(swept >= seeds)
     fn = COMBINE_FUNCTIONS["willmott"]

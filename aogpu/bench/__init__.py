@@ -1,1 +1,2 @@
-"""Benchmark commands: each prints a table (median of several runs, GL_RENDERER named)."""
+"""Benchmarks (``aogpu bench ...``) and the baselines they compare against. Each prints a
+table (median of several runs, GL_RENDERER named); nothing here is asserted by tests."""

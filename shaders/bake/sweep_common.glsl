@@ -32,7 +32,36 @@ ivec3 firstCell(ivec3 s)
 // Flipped-frame coordinate back to the grid.
 int unflip(int f, int s, int n) { return s > 0 ? f : n - 1 - f; }
 
-float sweepUpdate(float w, float a, float b, float c)
+// AO_EXCLUDE_SELF 1: Willmott's self-occlusion-free variant. A cell stores what its upstream
+// neighbours show it, out = C(a', b', c') with a' = seed_a + (1 - seed_a) * out_a, leaving its
+// own seed out; a' is rebuilt from the neighbour's stored out and its seed. 0: the buffer
+// holds the swept value v = w + (1 - w) * C(a, b, c) itself.
+#ifndef AO_EXCLUDE_SELF
+#define AO_EXCLUDE_SELF 0
+#endif
+
+// The swept value v of a cell, whichever of v or out the buffer holds.
+float sweptValue(int o, int x, int y, int z)
 {
-    return w + (1.0 - w) * aoCombine(a, b, c);
+    int i = cellIndex(o, x, y, z);
+#if AO_EXCLUDE_SELF
+    float w = uintBitsToFloat(seeds[i]);
+    return w + (1.0 - w) * swept[i];
+#else
+    return swept[i];
+#endif
+}
+
+// Compute cell (x, y, z) of octant o from its seed w and its upstream swept values a, b, c;
+// store v or out, and return v (the next cell along the row reads it).
+float sweepCell(int o, int x, int y, int z, float w, float a, float b, float c)
+{
+    float seen = aoCombine(a, b, c);
+    float v = w + (1.0 - w) * seen;
+#if AO_EXCLUDE_SELF
+    swept[cellIndex(o, x, y, z)] = seen;
+#else
+    swept[cellIndex(o, x, y, z)] = v;
+#endif
+    return v;
 }

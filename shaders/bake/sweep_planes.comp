@@ -20,8 +20,8 @@ void main()
         return;  // upstream of the start box: keeps the buffer's value
     int x = unflip(xf, s.x, u_res.x), y = unflip(yf, s.y, u_res.y), z = unflip(zf, s.z, u_res.z);
     float w = uintBitsToFloat(seeds[cellIndex(o, x, y, z)]);
-    float a = xf > 0 ? swept[cellIndex(o, x - s.x, y, z)] : 0.0;
-    float b = yf > 0 ? swept[cellIndex(o, x, y - s.y, z)] : 0.0;
-    float c = zf > 0 ? swept[cellIndex(o, x, y, z - s.z)] : 0.0;
-    swept[cellIndex(o, x, y, z)] = sweepUpdate(w, a, b, c);
+    float a = xf > 0 ? sweptValue(o, x - s.x, y, z) : 0.0;
+    float b = yf > 0 ? sweptValue(o, x, y - s.y, z) : 0.0;
+    float c = zf > 0 ? sweptValue(o, x, y, z - s.z) : 0.0;
+    sweepCell(o, x, y, z, w, a, b, c);
 }

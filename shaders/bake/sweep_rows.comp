@@ -30,14 +30,13 @@ void main()
             int y = unflip(yf, s.y, ny);
             int z = unflip(zf, s.z, nz);
             bool hasY = yf > 0, hasZ = zf > 0;  // neighbours outside the grid count as 0
-            float prev = first.x > 0 ? swept[cellIndex(o, unflip(first.x - 1, s.x, nx), y, z)] : 0.0;
+            float prev = first.x > 0 ? sweptValue(o, unflip(first.x - 1, s.x, nx), y, z) : 0.0;
             for (int xf = first.x; xf < nx; ++xf) {
                 int x = unflip(xf, s.x, nx);
                 float w = uintBitsToFloat(seeds[cellIndex(o, x, y, z)]);
-                float b = hasY ? swept[cellIndex(o, x, y - s.y, z)] : 0.0;
-                float c = hasZ ? swept[cellIndex(o, x, y, z - s.z)] : 0.0;
-                prev = sweepUpdate(w, prev, b, c);
-                swept[cellIndex(o, x, y, z)] = prev;
+                float b = hasY ? sweptValue(o, x, y - s.y, z) : 0.0;
+                float c = hasZ ? sweptValue(o, x, y, z - s.z) : 0.0;
+                prev = sweepCell(o, x, y, z, w, prev, b, c);
             }
         }
         memoryBarrierBuffer();

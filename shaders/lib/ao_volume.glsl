@@ -25,8 +25,11 @@
 //                          no inverse trig, within 0.014 of the exact form factor.
 //   AO_BORDER_FADE_TEXELS  width of the border fade in texels (default 3.0; 0.0 turns it off).
 //   AO_NORMAL_OFFSET_TEXELS  read the volume this many texels out along the normal (default
-//                          1.0; 0.0 reads at the point), so open surfaces are not darkened by
-//                          the occlusion their own cell holds.
+//                          0.0: read at the point). Volumes that keep each cell's own seed
+//                          (Willmott's published sweep, ray-cast bakes) darken open surfaces
+//                          with their own cell's occlusion; 1.0 avoids that for them. The
+//                          default bake leaves the own seed out, and measured against ray-traced
+//                          ground truth an offset of 1.0 costs it accuracy (BENCHMARKS.md).
 // OpenGL ES 3.00 has no default precision for sampler3D: declare
 //   precision highp float; precision highp sampler3D;
 // before including this file.
@@ -42,7 +45,7 @@
 #endif
 
 #ifndef AO_NORMAL_OFFSET_TEXELS
-#define AO_NORMAL_OFFSET_TEXELS 1.0
+#define AO_NORMAL_OFFSET_TEXELS 0.0
 #endif
 
 #ifndef AO_BORDER_FADE_TEXELS
