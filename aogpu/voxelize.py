@@ -85,8 +85,9 @@ def grid_vertices(grid: Grid, mesh: Mesh) -> np.ndarray:
     Raises :class:`GridError` when a vertex lies more than ``MAX_GRID_COORDINATE`` cells
     from the grid: float32 can no longer place it to within a cell.
     """
-    g = grid.to_grid(mesh.vertices[np.unique(mesh.faces)])
-    far = float(np.abs(g).max()) if g.size else 0.0
+    # The mapping is affine per axis, so the farthest used vertex is a corner of the mesh's
+    # box (cached on the Mesh): no pass over the faces here.
+    far = float(np.abs(grid.to_grid(mesh.bounds)).max())
     if not far <= MAX_GRID_COORDINATE:
         raise GridError(
             f"a mesh vertex lies {far:.3g} cells from the grid, beyond the {MAX_GRID_COORDINATE:.0f} "
