@@ -311,6 +311,15 @@ def cmd_bench_accuracy(args: argparse.Namespace) -> int:
     return 0
 
 
+def _forward_bench(name: str, rest: Sequence[str]) -> int:
+    """``aogpu bench render|viewer ARGS``: those benchmarks keep their own command lines."""
+    if name == "render":
+        from .bench.render import main as forward
+    else:
+        from .bench.viewer import main as forward
+    return forward(list(rest))
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _OneLineParser(prog="aogpu", description="Bake directional ambient-occlusion volumes on the GPU.")
     parser.add_argument("--backend", choices=["egl", "osmesa"], default=None,
@@ -378,6 +387,9 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--no-progress", action="store_true", help="no progress bar")
     b.add_argument("--no-table", action="store_true", help="do not print the summary table")
     b.set_defaults(func=cmd_bench_accuracy)
+    # Listed for --help; main() hands their arguments over before parsing.
+    bench_sub.add_parser("render", help="render pass with and without the AO term (its own --help)")
+    bench_sub.add_parser("viewer", help="viewer frame time and bake-to-screen latency under Xvfb (its own --help)")
 
     p = sub.add_parser("render", help="bake a mesh and write the figure: model, field slice, AO "
                                       "term, scene without and with AO")
@@ -419,6 +431,9 @@ def _add_view_command(sub) -> None:
 
 
 def main(argv: Optional[Sequence[str]] = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if len(argv) >= 2 and argv[0] == "bench" and argv[1] in ("render", "viewer"):
+        return _forward_bench(argv[1], argv[2:])
     parser = build_parser()
     args = parser.parse_args(argv)
     if args.command is None:

@@ -35,3 +35,9 @@ def test_bench_stages(tmp_path):
 def test_bench_speed_missing_mesh_is_one_line(tmp_path):
     r = run("bench", "speed", tmp_path / "nope.obj")
     assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1 and "not found" in r.stderr
+
+
+def test_bench_render_through_the_cli():
+    r = run("bench", "render", "--size", "160x120", "--runs", "2", "-r", "8")
+    assert r.returncode == 0, r.stderr
+    assert "GL_RENDERER:" in r.stdout and "AO exact" in r.stdout and "x plain" in r.stdout
