@@ -33,9 +33,17 @@ def atomic_path(path: os.PathLike | str, suffix: str = "") -> Iterator[Path]:
         except OSError as exc:  # the writer failed (disk full, quota, I/O error)
             raise OutputError(f"cannot write {target}: {exc.strerror or exc}") from None
         try:
+            # mkstemp creates 0600; give the file the mode a plain open() would have.
+            os.chmod(tmp_path, 0o666 & ~_umask())
             os.replace(tmp_path, target)
         except OSError as exc:
             raise OutputError(f"cannot write {target}: {exc.strerror or exc}") from None
     finally:
         if tmp_path.exists():
             tmp_path.unlink()
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask

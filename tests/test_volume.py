@@ -128,3 +128,13 @@ def test_zip_with_extra_members_is_refused(tmp_path, rng):
         z.writestr("readme.txt", "extra")
     with pytest.raises(VolumeFileError, match="unexpected member 'readme.txt'"):
         aogpu.load(path)
+
+
+def test_saved_files_get_the_usual_permissions(tmp_path, rng):
+    import os
+    import stat
+
+    path = small_volume(rng).save(tmp_path / "v.npz")
+    mask = os.umask(0)
+    os.umask(mask)
+    assert stat.S_IMODE(path.stat().st_mode) == 0o666 & ~mask
