@@ -1,12 +1,14 @@
 """The WebGL2 sample (examples/webgl/) in headless Chromium, against aogpu's own evaluation.
 
-Run with ``python -m pytest -m browser`` (needs Debian's ``chromium`` and the ``[browser]``
-extra; see the README). Not selected by default: CI does not install a browser.
+Part of the default run (marker ``browser``). It needs Debian's ``chromium`` (``.ci/run``
+installs it) and Playwright (in the ``test`` extra); without them it is skipped, except under
+``CI=true``, where it fails.
 """
 
 from __future__ import annotations
 
 import io
+import os
 
 import numpy as np
 import pytest
@@ -19,13 +21,22 @@ pytestmark = pytest.mark.browser
 W, H = 256, 256
 
 
+def _missing(message: str) -> None:
+    if os.environ.get("CI"):
+        pytest.fail(message)  # CI must run the browser check, never skip it
+    pytest.skip(message)
+
+
 @pytest.fixture(scope="module")
 def harness():
-    pytest.importorskip("playwright.sync_api", reason="pip install -e '.[browser]'")
+    try:
+        import playwright.sync_api  # noqa: F401
+    except ImportError:
+        _missing("Playwright missing: pip install -e '.[test]'")
     import webgl_harness
 
     if not webgl_harness.Path(webgl_harness.CHROMIUM).exists():
-        pytest.skip(f"no Chromium at {webgl_harness.CHROMIUM}: apt-get install chromium")
+        _missing(f"no Chromium at {webgl_harness.CHROMIUM}: apt-get install chromium (.ci/run installs it)")
     return webgl_harness
 
 
