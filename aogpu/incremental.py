@@ -23,7 +23,8 @@ from .grid import DEFAULT_COMBINE, DEFAULT_EPS, DEFAULT_EXCLUDE_SELF, Grid, Reso
 from .mesh import Mesh, MeshSource, load_mesh
 from .sweep import choose_method as choose_sweep
 from .sweep import read_swept, sweep
-from .voxelize import Coverage, choose_method, clear_box, occupied_box, upload, voxelize
+from .voxelize import (EMPTY_BOX, Coverage, cell_box, choose_method, clear_box, occupied_box, touch_range,
+                       upload, voxelize)
 from .volume import AOVolume
 
 
@@ -31,11 +32,9 @@ def touched_box(grid: Grid, vertices: np.ndarray, faces: np.ndarray) -> np.ndarr
     """Inclusive cell box (2, 3) of every cell the triangles can touch (closed rule, float32
     grid coordinates as the voxeliser sees them); ``lo > hi`` when there are none."""
     if len(faces) == 0:
-        return np.array([[0, 0, 0], [-1, -1, -1]])
+        return EMPTY_BOX.copy()
     g = grid.to_grid(vertices[np.unique(faces)]).astype(np.float32)
-    lo = np.maximum(np.ceil(g.min(axis=0)) - 1, 0).astype(np.int64)
-    hi = np.minimum(np.floor(g.max(axis=0)), np.array(grid.resolution) - 1).astype(np.int64)
-    return np.stack([lo, hi]) if np.all(lo <= hi) else np.array([[0, 0, 0], [-1, -1, -1]])
+    return cell_box(grid, g.min(axis=0), g.max(axis=0))
 
 
 def _union(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -119,8 +118,8 @@ class LiveBake:
             # Every triangle that can touch the dirty box lands again; those that also reach
             # outside it rewrite values that are already there (atomic max).
             g = self.grid.to_grid(v).astype(np.float32)[new_mesh.faces]
-            lo = np.ceil(np.minimum(np.minimum(g[:, 0], g[:, 1]), g[:, 2])) - 1
-            hi = np.floor(np.maximum(np.maximum(g[:, 0], g[:, 1]), g[:, 2]))
+            lo, hi = touch_range(np.minimum(np.minimum(g[:, 0], g[:, 1]), g[:, 2]),
+                                 np.maximum(np.maximum(g[:, 0], g[:, 1]), g[:, 2]))
             near = np.all((hi >= dirty[0]) & (lo <= dirty[1]), axis=1)
             if near.any():
                 subset = Mesh(vertices=v, faces=new_mesh.faces[near], name=new_mesh.name,

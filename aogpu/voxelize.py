@@ -31,7 +31,7 @@ import numpy as np
 from .errors import GridError
 from .gl.context import Context
 from .grid import Grid, N_OCTANTS
-from .mesh import Mesh, triangle_cross
+from .mesh import Mesh
 
 VOXELIZE_METHODS = ("raster", "columns")
 
@@ -120,9 +120,31 @@ def column_pairs(grid: Grid, tri: np.ndarray, normals: np.ndarray) -> tuple[np.n
     corner_hi = np.maximum(np.maximum(tri[:, 0], tri[:, 1]), tri[:, 2])
     box_lo = np.take_along_axis(corner_lo, plane_axes, axis=1)
     box_hi = np.take_along_axis(corner_hi, plane_axes, axis=1)
-    lo = np.maximum(np.ceil(box_lo) - 1, 0).astype(np.int64)
-    hi = np.minimum(np.floor(box_hi) + 1, res[plane_axes]).astype(np.int64)
+    first, last = touch_range(box_lo, box_hi)
+    lo = np.maximum(first, 0)
+    hi = np.minimum(last + 1, res[plane_axes])
     return axis, lo, np.maximum(hi - lo, 0)
+
+
+#: The inclusive cell box that holds no cell.
+EMPTY_BOX = np.array([[0, 0, 0], [-1, -1, -1]])
+
+
+def touch_range(lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Inclusive cell indices a closed box ``[lo, hi]`` (grid coordinates) touches, unclipped.
+
+    The voxeliser's closed rule: cell ``k`` spans ``[k, k + 1]``, so it touches when
+    ``ceil(lo) - 1 <= k <= floor(hi)``; a box ending exactly on a cell plane reaches both sides.
+    """
+    return np.ceil(lo).astype(np.int64) - 1, np.floor(hi).astype(np.int64)
+
+
+def cell_box(grid: Grid, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """:func:`touch_range` clipped to the grid, as a (2, 3) box; :data:`EMPTY_BOX` if it misses."""
+    first, last = touch_range(lo, hi)
+    first = np.maximum(first, 0)
+    last = np.minimum(last, np.array(grid.resolution) - 1)
+    return np.stack([first, last]) if np.all(first <= last) else EMPTY_BOX.copy()
 
 
 def occupied_box(grid: Grid, mesh: Mesh) -> np.ndarray:
@@ -134,11 +156,7 @@ def occupied_box(grid: Grid, mesh: Mesh) -> np.ndarray:
     # Rounding to float32 is monotone, so the grid coordinates of the box corners are the
     # extremes of the vertices' float32 grid coordinates.
     corners = grid.to_grid(mesh.bounds).astype(np.float32)
-    lo = np.maximum(np.ceil(corners[0]) - 1, 0).astype(np.int64)
-    hi = np.minimum(np.floor(corners[1]), np.array(grid.resolution) - 1).astype(np.int64)
-    if np.any(lo > hi):
-        return np.array([[0, 0, 0], [-1, -1, -1]])
-    return np.stack([lo, hi])
+    return cell_box(grid, corners[0], corners[1])
 
 
 def upload(ctx: Context, grid: Grid, mesh: Mesh, method: str = "raster") -> MeshUpload:

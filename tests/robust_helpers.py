@@ -112,15 +112,18 @@ def unit_grid(res: tuple[int, int, int]) -> Grid:
 
 
 def gpu_sweep(ctx, seeds: np.ndarray, combine: str = DEFAULT_COMBINE,
-              exclude_self: bool = DEFAULT_EXCLUDE_SELF) -> np.ndarray:
-    """Run the GPU sweep stage on seeds (8, nz, ny, nx) float32; returns (8, nz, ny, nx) float32."""
+              exclude_self: bool = DEFAULT_EXCLUDE_SELF, method: str | None = None,
+              occupied: np.ndarray | None = None) -> np.ndarray:
+    """Run the GPU sweep stage on seeds (8, nz, ny, nx) float32; returns (8, nz, ny, nx) float32.
+
+    ``method`` picks the layout (default: the device's), ``occupied`` the start box."""
     nz, ny, nx = seeds.shape[1:]
     grid = unit_grid((nx, ny, nz))
     ctx.make_current()
     buf = ctx.gl.buffer(np.ascontiguousarray(seeds, dtype=np.float32).tobytes())
     swept = None
     try:
-        swept = sweep(ctx, grid, buf, combine, exclude_self=exclude_self)
+        swept = sweep(ctx, grid, buf, combine, occupied=occupied, method=method, exclude_self=exclude_self)
         return read_swept(grid, swept)
     finally:
         buf.release()

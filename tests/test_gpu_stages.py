@@ -21,11 +21,12 @@ from aogpu.bake import make_grid
 from aogpu.encode import encode, read_volume
 from aogpu.grid import COMBINE_MODES, DIRECTION_EPSILON, OCTANT_SIGNS, Grid
 from aogpu.mesh import load_mesh
-from aogpu.sweep import SWEEP_METHODS, read_swept, sweep
+from aogpu.sweep import SWEEP_METHODS
 from aogpu.sweep import choose_method as choose_sweep
 from aogpu.voxelize import (VOXELIZE_METHODS, choose_method, face_normals, grid_vertices, occupied_box,
                             read_covered, read_seeds, upload, voxelize)
 from conftest import MESH_NAMES, mesh_path
+from robust_helpers import gpu_sweep
 
 TOUCH_MARGIN = 1e-4
 VALUE_TOL = 1e-5
@@ -153,15 +154,7 @@ def test_voxelize_method_choice(ctx, monkeypatch):
 
 def run_sweep(ctx, seeds: np.ndarray, combine: str, method: str = "rows", occupied=None,
               exclude_self: bool = True) -> np.ndarray:
-    _, nz, ny, nx = seeds.shape
-    grid = Grid.make([[0, 0, 0], [nx, ny, nz]], (nx, ny, nz))
-    buf = ctx.gl.buffer(np.ascontiguousarray(seeds, dtype=np.float32).tobytes())
-    out = sweep(ctx, grid, buf, combine, occupied=occupied, method=method, exclude_self=exclude_self)
-    try:
-        return read_swept(grid, out)
-    finally:
-        buf.release()
-        out.release()
+    return gpu_sweep(ctx, seeds, combine, exclude_self, method=method, occupied=occupied)
 
 
 @pytest.mark.parametrize("exclude_self", [True, False])
