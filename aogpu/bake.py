@@ -23,7 +23,10 @@ from .sweep import combine_define, read_swept, sweep
 from .voxelize import occupied_box, upload, voxelize
 from .volume import AOVolume
 
-STAGES = ("upload", "voxelize", "sweep", "encode", "readback")
+#: The timed stages, in order. ``prepare`` is host work: loading and validating the mesh (none
+#: for a prepared :class:`~aogpu.mesh.Mesh` or an unchanged Trimesh) and making the grid.
+#: ``timings["total"]`` is the wall time of the whole ``bake()`` call, more than their sum.
+STAGES = ("prepare", "upload", "voxelize", "sweep", "encode", "readback")
 
 
 def make_grid(mesh: Mesh, resolution: Resolution = 32, eps: float = DEFAULT_EPS,
@@ -138,10 +141,15 @@ def bake(mesh: MeshSource, resolution: Resolution = 32, *, eps: float = DEFAULT_
     :class:`~aogpu.cache.BakeCache`, an unchanged mesh and settings return the stored volume
     (its ``timings`` then hold ``cache_hit``). ``memory_budget`` (bytes, or ``"4G"``;
     default ``$AOGPU_MEMORY_BUDGET`` else 4 GiB) caps :func:`estimate_memory`. Returns an
-    :class:`AOVolume` whose ``timings`` hold seconds per stage.
+    :class:`AOVolume` whose ``timings`` hold seconds per stage and the wall time of the
+    call (``total``). A :class:`~aogpu.mesh.Mesh` (``aogpu.prepare``) or a Trimesh passed
+    again keeps its GPU upload per grid on the context: baking it again does no O(faces)
+    host work.
     """
+    start = time.perf_counter()
     m = load_mesh(mesh)
     grid = make_grid(m, resolution, eps, bounds)
+    prepared = time.perf_counter() - start
     ctx = context or default_context()
     ctx.make_current()
     check_settings(combine, grid, ctx, n_vertices=len(m.vertices), n_faces=len(m.faces),
@@ -151,16 +159,18 @@ def bake(mesh: MeshSource, resolution: Resolution = 32, *, eps: float = DEFAULT_
             break
     key = bake_key(m, grid, two_sided, combine, exclude_self, keep_octants) if cache is not None else None
     if cache is not None:
-        start = time.perf_counter()
+        lookup = time.perf_counter()
         hit = cache.get(key)
         if hit is not None:
-            hit.timings = {"cache_hit": time.perf_counter() - start}
+            hit.timings = {"cache_hit": time.perf_counter() - lookup, "total": time.perf_counter() - start}
             return hit
     methods = (voxelize_stage.choose_method(ctx, voxelize_method), sweep_stage.choose_method(ctx, sweep_method))
-    timings: dict[str, float] = {}
+    timings: dict[str, float] = {"prepare": prepared}
+    # Only a mesh the caller holds (prepared, or a Trimesh mapped to its Mesh) keeps its
+    # upload; a mesh read from a path lives for this call only.
+    keep_upload = m is mesh or type(mesh).__name__ == "Trimesh"
     data, octants = _run_stages(ctx, grid, m, methods, two_sided, combine, exclude_self, keep_octants, skip_empty,
-                                timings)
-    timings["total"] = sum(timings[s] for s in STAGES)
+                                timings, keep_upload)
     settings = bake_settings(m, grid, eps=eps, explicit_bounds=bounds is not None, two_sided=two_sided,
                              combine=combine, exclude_self=exclude_self, method="gpu-sweep")
     settings["gl_renderer"] = ctx.renderer
@@ -169,18 +179,24 @@ def bake(mesh: MeshSource, resolution: Resolution = 32, *, eps: float = DEFAULT_
                       timings=timings)
     if cache is not None:
         cache.put(key, volume)
+    timings["total"] = time.perf_counter() - start
     return volume
 
 
 def _run_stages(ctx: Context, grid: Grid, m: Mesh, methods: tuple[str, str], two_sided: bool, combine: str,
                 exclude_self: bool,
-                keep_octants: bool, skip_empty: bool, timings: dict) -> tuple[np.ndarray, Optional[np.ndarray]]:
+                keep_octants: bool, skip_empty: bool, timings: dict,
+                keep_upload: bool = False) -> tuple[np.ndarray, Optional[np.ndarray]]:
     resources = []
     try:
         with _stage(ctx, timings, "upload"):
-            mesh_gpu = upload(ctx, grid, m, methods[0])
+            if keep_upload:
+                key = ("upload", grid.bounds.tobytes(), grid.resolution, methods[0])
+                mesh_gpu = ctx.keep(m, key, lambda: upload(ctx, grid, m, methods[0]))
+            else:
+                mesh_gpu = upload(ctx, grid, m, methods[0])
+                resources.append(mesh_gpu)
             box = occupied_box(grid, m) if skip_empty else None
-            resources.append(mesh_gpu)
         with _stage(ctx, timings, "voxelize"):
             coverage = voxelize(ctx, grid, mesh_gpu, two_sided)
             resources.append(coverage)

@@ -1,9 +1,18 @@
-"""Mesh input: load anything trimesh reads, or take arrays, and validate it."""
+"""Mesh input: load anything trimesh reads, or take arrays, and validate it.
+
+A :class:`Mesh` is the prepared form: validated once, baked any number of times (the bake
+keeps its GPU upload per grid on the context, see ``Context.keep``). A ``trimesh.Trimesh``
+passed again unchanged maps to the same Mesh through trimesh's own modification-tracked
+hash, so a loop over ``aogpu.bake(tm, ...)`` validates once. Plain OBJ files are read
+without importing trimesh (:mod:`aogpu.objfast`).
+"""
 
 from __future__ import annotations
 
 import hashlib
 import os
+import threading
+import weakref
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Union
@@ -11,6 +20,7 @@ from typing import Any, Union
 import numpy as np
 
 from .errors import MeshError
+from .objfast import read_plain_obj
 
 #: A triangle whose area is at most this fraction of the squared box diagonal counts as
 #: zero-area and is dropped: it covers no sky, and its normal is undefined.
@@ -42,15 +52,16 @@ class Mesh:
     @property
     def triangles(self) -> np.ndarray:
         """Corner positions, (F, 3, 3) float64."""
-        return self.vertices[self.faces]
+        return gather(self.vertices, self.faces)
 
     @property
     def bounds(self) -> np.ndarray:
         """Tight box of the vertices used by faces, (2, 3) float64."""
         if self.box is not None:
             return self.box.copy()
-        used = self.vertices[np.unique(self.faces)]
-        return np.stack([used.min(axis=0), used.max(axis=0)])
+        mask = np.zeros(len(self.vertices), dtype=bool)
+        mask[self.faces.ravel()] = True
+        return np.stack(column_extremes(self.vertices[mask]))
 
     @property
     def digest(self) -> str:
@@ -102,19 +113,24 @@ def _describe_load_failure(exc: BaseException) -> str:
 
 
 def _load_file(path: Path) -> tuple[np.ndarray, np.ndarray]:
-    import trimesh
-
     if not path.exists():
         raise MeshError(f"mesh file not found: {path}")
     if path.is_dir():
         raise MeshError(f"mesh path is a directory, not a file: {path}")
     try:
-        with open(path, "rb"):
-            pass
+        with open(path, "rb") as fh:
+            data = fh.read() if path.suffix.lower() == ".obj" else b""
     except OSError as exc:
         raise MeshError(f"cannot read mesh file {path}: {exc.strerror or exc}") from None
     if path.stat().st_size == 0:
         raise MeshError(f"mesh file {path} is empty (0 bytes); give a complete mesh file")
+    plain = read_plain_obj(data) if data else None
+    if plain is not None:
+        return plain
+    # Imported here, not at the top: trimesh takes ~0.15 s to import, which a bake of a
+    # plain OBJ (the common case) never needs.
+    import trimesh
+
     try:
         loaded = trimesh.load(str(path), process=False)
     except Exception as exc:  # trimesh raises many types for bad files
@@ -134,6 +150,8 @@ def load_mesh(source: MeshSource) -> Mesh:
     """
     if isinstance(source, Mesh):
         return source
+    if type(source).__name__ == "Trimesh":  # an isinstance test would import trimesh
+        return _prepared_trimesh(source)
     name = "mesh"
     if isinstance(source, (str, os.PathLike)):
         path = Path(source)
@@ -158,9 +176,54 @@ def load_mesh(source: MeshSource) -> Mesh:
     return _validate(vertices, faces, name)
 
 
+#: Alias of :func:`load_mesh` under the name the docs use: validate once, bake many times.
+prepare = load_mesh
+
+#: id(trimesh) -> (weak reference to it, its hash when prepared, the Mesh).
+_PREPARED: dict[int, tuple[weakref.ref, int, Mesh]] = {}
+_PREPARED_LOCK = threading.Lock()
+
+
+def _prepared_trimesh(tm: Any) -> Mesh:
+    """The Mesh of a ``trimesh.Trimesh``, validated again only when it changed.
+
+    ``hash(tm)`` is trimesh's content hash, cached per array and recomputed only after a
+    tracked modification (0.01 ms when unchanged; about 8 ms the first time for the
+    69k-face bunny). Edits that bypass trimesh's tracking (writing through a plain
+    ``np.ndarray`` view of its arrays) are not seen, as trimesh's own caches don't see them.
+    """
+    import trimesh  # already imported by whoever made ``tm``
+
+    if not isinstance(tm, trimesh.Trimesh):
+        raise MeshError(f"cannot use a {type(tm).__name__} as a mesh; give a path, a trimesh.Trimesh "
+                        "or a (vertices, faces) pair")
+    version = hash(tm)
+    key = id(tm)
+    with _PREPARED_LOCK:
+        entry = _PREPARED.get(key)
+    if entry is not None and entry[0]() is tm and entry[1] == version:
+        return entry[2]
+    vertices, faces = _from_trimesh(tm, "mesh")
+    mesh = _validate(vertices, faces, "mesh")
+    ref = weakref.ref(tm, lambda _ref, key=key: _forget(key, _ref))
+    with _PREPARED_LOCK:
+        _PREPARED[key] = (ref, version, mesh)
+    return mesh
+
+
+def _forget(key: int, ref: weakref.ref) -> None:
+    with _PREPARED_LOCK:
+        entry = _PREPARED.get(key)
+        if entry is not None and entry[0] is ref:
+            del _PREPARED[key]
+
+
 def _validate(vertices: Any, faces: Any, name: str) -> Mesh:
+    # One vectorised pass per check and no sort or unique: "used" vertices are a boolean
+    # mask scattered from the face indices (O(F)), not np.unique (O(F log F); it was ~30 ms
+    # of a 69k-face bake).
     try:
-        v = np.asarray(vertices, dtype=np.float64)
+        v = np.array(vertices, dtype=np.float64)  # a copy: the Mesh owns (and freezes) its arrays
     except (TypeError, ValueError):
         raise MeshError(f"{name}: vertices are not numeric") from None
     try:
@@ -177,22 +240,26 @@ def _validate(vertices: Any, faces: Any, name: str) -> Mesh:
         if not (np.issubdtype(f_raw.dtype, np.floating) and np.all(np.isfinite(f_raw))
                 and np.all(f_raw == np.round(f_raw))):
             raise MeshError(f"{name}: face indices must be integers")
-    f = f_raw.astype(np.int64)
-    bad = (f < 0) | (f >= len(v))
-    if bad.any():
+    f = f_raw.astype(np.int64)  # always a copy
+    lo_index, hi_index = int(f.min()), int(f.max())
+    if lo_index < 0 or hi_index >= len(v):
+        bad = (f < 0) | (f >= len(v))
         first = int(np.argwhere(bad.any(axis=1))[0, 0])
         raise MeshError(
             f"{name}: {int(bad.any(axis=1).sum())} faces index vertices outside 0..{len(v) - 1} "
             f"(first: face {first} = {f[first].tolist()}); fix the face indices"
         )
-    used = v[np.unique(f)]
-    if not np.all(np.isfinite(used)):
+    used_mask = _used(f, len(v))
+    all_used = bool(used_mask.all())
+    used = v if all_used else v[used_mask]
+    lo, hi = column_extremes(used)  # NaN propagates: one finiteness test below
+    if not (np.all(np.isfinite(lo)) and np.all(np.isfinite(hi))):
         n_bad = int((~np.isfinite(used)).any(axis=1).sum())
         raise MeshError(
             f"{name}: {n_bad} vertices used by faces have NaN or Inf coordinates; "
             "remove or repair them"
         )
-    biggest = float(np.abs(used).max())
+    biggest = float(max(np.abs(lo).max(), np.abs(hi).max()))
     if biggest > MAX_COORDINATE:
         raise MeshError(
             f"{name}: coordinates reach {biggest:.3g}, beyond +-{MAX_COORDINATE:.0e} where float64 "
@@ -200,7 +267,6 @@ def _validate(vertices: Any, faces: Any, name: str) -> Mesh:
         )
     # Areas relative to the squared box diagonal, on coordinates divided by the box's largest
     # side, so a mesh at 1e-200 or 1e100 scale neither underflows to "zero area" nor overflows.
-    lo, hi = used.min(axis=0), used.max(axis=0)
     side = float((hi - lo).max())
     if side == 0.0:
         raise MeshError(f"{name}: all {len(f)} triangles have zero area; nothing can occlude")
@@ -210,20 +276,52 @@ def _validate(vertices: Any, faces: Any, name: str) -> Mesh:
     area2 = np.sqrt(np.einsum("ij,ij->i", cross, cross))
     diag2 = float(np.sum(((hi - lo) / side) ** 2))
     keep = area2 > 2.0 * DEGENERATE_AREA_FRACTION * diag2
-    if not keep.any():
+    n_kept = int(np.count_nonzero(keep))
+    if n_kept == 0:
         raise MeshError(f"{name}: all {len(f)} triangles have zero area; nothing can occlude")
-    normals = cross[keep] / area2[keep, None]
-    faces = f[keep]
-    kept = v[np.unique(faces)]
-    box = np.stack([kept.min(axis=0), kept.max(axis=0)])
-    return Mesh(vertices=v, faces=faces, name=name, dropped_faces=int((~keep).sum()), normals=normals, box=box)
+    if n_kept == len(f):
+        normals, faces_kept, box = cross, f, np.stack([lo, hi])
+        normals /= area2[:, None]
+    else:
+        normals = cross[keep] / area2[keep, None]
+        faces_kept = f[keep]
+        box = np.stack(column_extremes(v[_used(faces_kept, len(v))]))
+    for a in (v, faces_kept, normals, box):
+        a.setflags(write=False)
+    return Mesh(vertices=v, faces=faces_kept, name=name, dropped_faces=len(f) - n_kept, normals=normals,
+                box=box)
+
+
+def _used(faces: np.ndarray, n_vertices: int) -> np.ndarray:
+    """(V,) bool: the vertices some face uses (a scatter, no sort)."""
+    mask = np.zeros(n_vertices, dtype=bool)
+    mask[faces.ravel()] = True
+    return mask
+
+
+def column_extremes(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per-axis minimum and maximum of (N, 3) points, each (3,). (A reduction over axis 0 of an
+    (N, 3) array runs an inner loop of 3 and is ~20x slower than over contiguous columns.)"""
+    columns = np.ascontiguousarray(points.T)
+    return columns.min(axis=1), columns.max(axis=1)
+
+
+def gather(vertices: np.ndarray, index: np.ndarray) -> np.ndarray:
+    """``vertices[index]`` with index of any shape: np.take, ~10x faster than fancy indexing
+    with a 2D index on numpy 2.x, same values."""
+    return np.take(vertices, index, axis=0)
 
 
 def triangle_cross(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
-    """``(b - a) x (c - a)`` per face, (F, 3) float64 (written out: np.cross is slow)."""
-    a, b, c = (vertices[faces[:, k]] for k in range(3))
-    e1 = b - a
-    e2 = c - a
-    return np.stack([e1[:, 1] * e2[:, 2] - e1[:, 2] * e2[:, 1],
-                     e1[:, 2] * e2[:, 0] - e1[:, 0] * e2[:, 2],
-                     e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]], axis=1)
+    """``(b - a) x (c - a)`` per face, (F, 3) float64 (written out: np.cross is slow).
+
+    Computed on contiguous per-axis arrays (a strided (F, 3) slice costs several times more
+    per element); every element sees the same float64 operations either way."""
+    columns = np.ascontiguousarray(vertices.T)  # (3, V)
+    corners = np.ascontiguousarray(faces.T)  # (3, F)
+    (ax, bx, cx), (ay, by, cy), (az, bz, cz) = (np.take(col, corners) for col in columns)
+    e1x, e1y, e1z = bx - ax, by - ay, bz - az
+    e2x, e2y, e2z = cx - ax, cy - ay, cz - az
+    return np.stack([e1y * e2z - e1z * e2y,
+                     e1z * e2x - e1x * e2z,
+                     e1x * e2y - e1y * e2x], axis=1)

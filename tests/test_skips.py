@@ -53,7 +53,7 @@ def test_cache_returns_the_same_volume_without_baking(ctx, tmp_path):
     cache = aogpu.BakeCache(max_items=2)
     first = aogpu.bake(mesh_path("spot"), 16, cache=cache, context=ctx)
     again = aogpu.bake(mesh_path("spot"), 16, cache=cache, context=ctx)
-    assert cache.hits == 1 and cache.misses == 1 and set(again.timings) == {"cache_hit"}
+    assert cache.hits == 1 and cache.misses == 1 and set(again.timings) == {"cache_hit", "total"}
     np.testing.assert_array_equal(first.data, again.data)
     again.data[:] = 0  # editing a returned volume must not poison the cache
     np.testing.assert_array_equal(aogpu.bake(mesh_path("spot"), 16, cache=cache, context=ctx).data, first.data)

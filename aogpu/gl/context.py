@@ -4,7 +4,9 @@ from __future__ import annotations
 
 import os
 import time
-from typing import Any, Mapping, Optional
+import weakref
+from collections import OrderedDict
+from typing import Any, Callable, Hashable, Mapping, Optional
 
 import moderngl
 
@@ -12,6 +14,9 @@ from ..errors import ContextError, ShaderError
 from .shaders import build_source
 
 REQUIRED_GL = 430
+
+#: Resources :meth:`Context.keep` holds at most (a mesh upload is ~64 bytes per triangle).
+MAX_KEPT = 4
 BACKENDS = ("egl", "osmesa")
 _PACKAGES = {
     "egl": "libegl1 and libegl-mesa0 (Mesa) or the NVIDIA driver's EGL",
@@ -73,6 +78,7 @@ class Context:
         self.make_current()
         self._default_fbo: Any = None
         self._programs: dict[tuple, Any] = {}
+        self._kept: OrderedDict[tuple, tuple[weakref.ref, Any]] = OrderedDict()
         self.compile_seconds: dict[str, float] = {}
 
     @classmethod
@@ -90,6 +96,7 @@ class Context:
         self.backend = "window"
         self.creation_seconds = 0.0
         self._programs = {}
+        self._kept = OrderedDict()
         self.compile_seconds = {}
         return self
 
@@ -187,6 +194,31 @@ class Context:
             self._programs[key] = self._compile(fragment, lambda: self.gl.program(**sources))
         return self._programs[key]
 
+    # -- resources kept between calls ------------------------------------------------------
+    def keep(self, owner: Any, key: Hashable, make: Callable[[], Any]) -> Any:
+        """The resource ``make()`` built for ``owner`` and ``key``, built once and kept.
+
+        It stays on this context while ``owner`` (any object that takes weak references,
+        e.g. a prepared :class:`aogpu.Mesh`) lives, until :data:`MAX_KEPT` newer ones push it
+        out, or until :meth:`release`. The resource needs a ``release()``; callers must not
+        release it themselves.
+        """
+        self.make_current()
+        full_key = (id(owner), key)
+        entry = self._kept.get(full_key)
+        if entry is not None and entry[0]() is owner:
+            self._kept.move_to_end(full_key)
+            return entry[1]
+        resource = make()
+        if entry is not None:  # a dead owner's id was reused
+            entry[1].release()
+        self._kept[full_key] = (weakref.ref(owner), resource)
+        for k in [k for k, (ref, _) in self._kept.items() if ref() is None]:
+            self._kept.pop(k)[1].release()
+        while len(self._kept) > MAX_KEPT:
+            self._kept.popitem(last=False)[1][1].release()
+        return resource
+
     def _compile(self, name: str, make):
         start = time.perf_counter()
         try:
@@ -205,6 +237,9 @@ class Context:
         for prog in self._programs.values():
             prog.release()
         self._programs.clear()
+        for _, resource in self._kept.values():
+            resource.release()
+        self._kept.clear()
         if getattr(self, "_owns_gl", True):
             self.gl.release()
         if self._loader is not None:
