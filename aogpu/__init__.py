@@ -13,11 +13,21 @@ from .grid import CellSize, Grid, Longest, OCTANT_SIGNS  # noqa: E402
 from .volume import AOVolume, load  # noqa: E402
 from .cache import BakeCache  # noqa: E402
 from .bake import bake  # noqa: E402
-from . import reference  # noqa: E402,F401  (aogpu.reference.bake, the numpy mirror)
+from .mesh import prepare  # noqa: E402
+
+
+def __getattr__(name: str):
+    # ``aogpu.reference`` (the numpy mirror of every stage) on first use: a bake never needs it.
+    if name == "reference":
+        import importlib
+
+        return importlib.import_module(".reference", __name__)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
 
 __all__ = [
     "AOVolume", "AogpuError", "BakeCache", "CellSize", "Context", "ContextError", "GPUError", "Grid",
     "GridError", "Longest", "Mesh", "MeshError", "OCTANT_SIGNS", "OutputError", "SceneError",
-    "ShaderError", "VolumeFileError", "bake", "load", "load_mesh",
+    "ShaderError", "VolumeFileError", "bake", "load", "load_mesh", "prepare",
     "__version__",
 ]

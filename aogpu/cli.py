@@ -7,7 +7,10 @@ temporary file and renamed, so a failure never leaves a partial file.
 from __future__ import annotations
 
 import argparse
+import glob
+import os
 import sys
+import time
 from pathlib import Path
 from typing import Optional, Sequence
 
@@ -72,20 +75,17 @@ def _save_png(image, path: Path) -> None:
 
 
 def cmd_bake(args: argparse.Namespace) -> int:
+    if _is_batch(args):
+        return _bake_batch(args)
     from .bake import bake
     from .gl.context import Context
 
+    mesh = args.mesh[0]
     if args.out is not None:
         _check_volume_output(Path(args.out), args.encoding)
     ctx = Context(args.backend)
-    volume = bake(args.mesh, args.resolution, eps=args.eps, two_sided=args.two_sided,
-                  combine=args.combine, exclude_self=not args.keep_self, context=ctx,
-                  memory_budget=args.memory_budget)
-    nx, ny, nz = volume.resolution
-    dropped = volume.settings["dropped_faces"]
-    line = (f"{Path(args.mesh).name}: {volume.settings['faces']} faces"
-            + (f" ({dropped} zero-area dropped)" if dropped else "")
-            + f", {nx}x{ny}x{nz} | {_format_timings(volume.timings)} | {ctx.renderer}")
+    volume = bake(mesh, args.resolution, **_bake_settings(args), context=ctx)
+    line = _bake_line(Path(mesh).name, volume) + f" | {ctx.renderer}"
     if args.out is not None:
         from .export import write
 
@@ -93,6 +93,93 @@ def cmd_bake(args: argparse.Namespace) -> int:
         line += f" -> {args.out}"
     print(line)
     return 0
+
+
+def _bake_settings(args: argparse.Namespace) -> dict:
+    return dict(eps=args.eps, two_sided=args.two_sided, combine=args.combine, exclude_self=not args.keep_self,
+                memory_budget=args.memory_budget)
+
+
+def _bake_line(name: str, volume) -> str:
+    nx, ny, nz = volume.resolution
+    dropped = volume.settings["dropped_faces"]
+    return (f"{name}: {volume.settings['faces']} faces" + (f" ({dropped} zero-area dropped)" if dropped else "")
+            + f", {nx}x{ny}x{nz} | {_format_timings(volume.timings)}")
+
+
+def _is_batch(args: argparse.Namespace) -> bool:
+    """Several inputs, a glob pattern, a folder, or an output folder: a batch bake."""
+    one = args.mesh[0]
+    return (len(args.mesh) > 1 or glob.has_magic(one) or Path(one).is_dir()
+            or (args.out is not None and (args.out.endswith(("/", os.sep)) or Path(args.out).is_dir())))
+
+
+def _bake_batch(args: argparse.Namespace) -> int:
+    """``aogpu bake A B ... -o OUTDIR/``: one context, the next mesh loading while one bakes,
+    a line per file (failures on stderr), exit code 2 if any failed. Interrupted, it keeps
+    what is written and names the files not done."""
+    from tqdm import tqdm  # here, not at the top: ~15 ms that a single bake doesn't need
+
+    from .batch import bake_many, expand_inputs
+    from .export import FORMATS, write
+    from .gl.context import Context
+
+    start = time.perf_counter()
+    files, missing = expand_inputs(args.mesh)
+    out_dir = Path(args.out) if args.out is not None else None
+    suffix = "." + args.format
+    if out_dir is not None:
+        if out_dir.exists() and not out_dir.is_dir():
+            raise OutputError(f"a batch bake writes one file per mesh into a folder; {out_dir} is a file")
+        out_dir.mkdir(parents=True, exist_ok=True)
+        allowed = FORMATS[suffix][0]
+        if args.encoding is not None and args.encoding not in allowed:
+            raise OutputError(f"{suffix} files hold {' or '.join(allowed)}, not --encoding {args.encoding}")
+        targets: dict[Path, Path] = {}
+        for f in files:
+            target = out_dir / (f.stem + suffix)
+            if target in targets and targets[target] != f:
+                raise OutputError(f"{targets[target]} and {f} would both write {target}; bake them into "
+                                  "separate folders")
+            targets[target] = f
+    failed = [text for text, _ in missing]
+    for text, exc in missing:
+        _print_error(f"{text}: {exc}")
+    ctx = Context(args.backend)
+    done: list[Path] = []
+    bar = tqdm(total=len(files), unit="mesh", desc="aogpu bake", leave=False, disable=None, file=sys.stderr)
+    try:
+        for result in bake_many(files, args.resolution, context=ctx, **_bake_settings(args)):
+            path = result.source
+            if result.ok and out_dir is not None:
+                try:
+                    write(result.volume, out_dir / (path.stem + suffix), args.encoding)
+                except AogpuError as exc:
+                    result.error = exc
+            if result.ok:
+                line = _bake_line(path.name, result.volume) + f" | waited for load {result.load_seconds * 1e3:.2f} ms"
+                bar.write(line + (f" -> {out_dir / (path.stem + suffix)}" if out_dir is not None else ""),
+                          file=sys.stdout)
+            else:
+                failed.append(str(path))
+                bar.clear()
+                _print_error(f"{path}: {result.error}")
+            done.append(path)
+            bar.update(1)
+    except KeyboardInterrupt:
+        bar.close()
+        not_done = [str(f) for f in files[len(done):]]
+        _print_error(f"interrupted after {len(done)} of {len(files)} files; not done: {', '.join(not_done)}")
+        raise
+    bar.close()
+    n_ok = len(done) - len(failed) + len(missing)
+    print(f"{n_ok} of {len(files) + len(missing)} baked in {time.perf_counter() - start:.3f} s | {ctx.renderer}"
+          + (f"; failed: {', '.join(failed)}" if failed else ""))
+    return 2 if failed else 0
+
+
+def _print_error(message: str) -> None:
+    print(f"aogpu: error: {' '.join(message.split())}", file=sys.stderr)
 
 
 def _check_volume_output(out: Path, encoding: Optional[str]) -> None:
@@ -140,8 +227,6 @@ def cmd_info(args: argparse.Namespace) -> int:
 
 def _write_figure(mesh, volume, ctx, args, out: Path) -> tuple[str, float]:
     """Render the paper's figure for ``mesh``/``volume`` into ``out``; returns (up, seconds)."""
-    import time
-
     from .render.figure import View, figure
     from .render.renderer import Renderer
 
@@ -274,8 +359,6 @@ ENCODING_HELP = ("texel encoding: rgba8 (UNORM, xyz*0.5+0.5; .ktx2/.raw), rgba16
 
 
 def _default_meshes() -> Path:
-    import os
-
     env = os.environ.get("AOGPU_MESHES")
     if env:
         return Path(env)
@@ -327,8 +410,9 @@ def build_parser() -> argparse.ArgumentParser:
                         help="GL backend (default: $AOGPU_BACKEND, else EGL then OSMesa)")
     sub = parser.add_subparsers(dest="command", parser_class=_OneLineParser)
 
-    p = sub.add_parser("bake", help="bake a mesh into a volume")
-    p.add_argument("mesh", help="mesh file (OBJ, PLY, STL, OFF, GLB/glTF)")
+    p = sub.add_parser("bake", help="bake a mesh into a volume, or many into a folder")
+    p.add_argument("mesh", nargs="+", help="mesh file (OBJ, PLY, STL, OFF, GLB/glTF); several files, glob "
+                   "patterns ('meshes/*.obj', quoted) or folders make a batch into the folder -o names")
     p.add_argument("-r", "--resolution", type=_resolution, default=32, help="N (cube), NX,NY,NZ, longest:N or cell:SIZE (cubic cells; default 32)")
     p.add_argument("--eps", type=float, default=0.5, help="bounds growth parameter (default 0.5)")
     p.add_argument("--two-sided", action="store_true", help="seed back faces too")
@@ -337,8 +421,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--keep-self", action="store_true",
                    help="keep each cell's own seed in what it sees (Willmott's published sweep: "
                    "--combine willmott --keep-self)")
-    p.add_argument("-o", "--out", default=None, help="write the volume to OUT.npz, .ktx2, .exr or .raw (+ .json)")
+    p.add_argument("-o", "--out", default=None, help="write the volume to OUT.npz, .ktx2, .exr or .raw (+ .json); "
+                   "for a batch a folder (OUTDIR/), one file per mesh named after it")
     p.add_argument("--encoding", choices=ENCODING_CHOICES, default=None, help=ENCODING_HELP)
+    p.add_argument("--format", choices=("npz", "ktx2", "exr", "raw"), default="npz",
+                   help="file format of a batch's outputs (default npz)")
     p.add_argument("--memory-budget", default=None,
                    help="refuse bakes needing more memory, e.g. 2G (default $AOGPU_MEMORY_BUDGET, else 4G)")
     p.set_defaults(func=cmd_bake)
@@ -412,9 +499,22 @@ def cmd_view(args: argparse.Namespace) -> int:
                screenshot_dir=args.screenshots, frames=args.frames, log=args.log, help_on=not args.no_help)
 
 
+def _view_resolution(text: str) -> int:
+    # Checked here, when `aogpu view -r N` is given, so that building the parser for every
+    # other command does not import the viewer (~40 ms).
+    from .viewer.state import RESOLUTIONS
+
+    try:
+        value = int(text)
+    except ValueError:
+        value = 0
+    if value not in RESOLUTIONS:
+        raise argparse.ArgumentTypeError(f"invalid choice: {text!r} (choose from {', '.join(map(str, RESOLUTIONS))})")
+    return value
+
+
 def _add_view_command(sub) -> None:
     from .render.transforms import UP_AXES
-    from .viewer.state import RESOLUTIONS
 
     p = sub.add_parser("view", help="real-time viewer: orbit, toggle AO, move objects, re-bake live "
                                     "(needs the [viewer] extra and a display, or --window headless)")
@@ -423,7 +523,8 @@ def _add_view_command(sub) -> None:
     p.add_argument("--window", choices=("pyglet", "glfw", "headless"), default="pyglet",
                    help="moderngl-window backend (default pyglet; headless draws on EGL with no display)")
     p.add_argument("--up", choices=("auto",) + UP_AXES, default="auto", help="mesh axis that points up (default auto)")
-    p.add_argument("-r", "--resolution", type=int, choices=RESOLUTIONS, default=32, help="start resolution (default 32)")
+    p.add_argument("-r", "--resolution", type=_view_resolution, default=32,
+                   help="start resolution, one of those the 1-4 keys choose (default 32)")
     p.add_argument("--screenshots", default=".", metavar="DIR", help="folder the P key writes PNGs to (default .)")
     p.add_argument("--frames", type=int, default=0, help="quit after this many frames (default 0: when closed)")
     p.add_argument("--log", default=None, metavar="JSONL", help="write one JSON line per frame (timings)")
@@ -443,8 +544,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     try:
         return args.func(args)
     except AogpuError as exc:
-        message = " ".join(str(exc).split())
-        print(f"aogpu: error: {message}", file=sys.stderr)
+        _print_error(str(exc))
         return 2
 
 

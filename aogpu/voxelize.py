@@ -109,21 +109,30 @@ def column_pairs(grid: Grid, tri: np.ndarray, normals: np.ndarray) -> tuple[np.n
     """Per triangle (F, 3, 3) in grid coordinates with mesh-space unit ``normals`` (F, 3):
     projection axis (F,), first column (F, 2) and column counts (F, 2), int64 -- the columns
     of the closed box in the projection plane, clipped to the grid."""
+    # Everything runs on contiguous per-axis arrays: on (F, 3) slices, and with
+    # take_along_axis, the same arithmetic costs several times more.
+    cell = grid.cell_size
+    an = [np.abs(np.ascontiguousarray(normals[:, k]) * cell[k]) for k in range(3)]
     # The grid-space normal is the mesh-space one scaled by the cell size; its largest
     # component picks the axis that makes the fewest cells per column (any axis is correct).
-    an = np.abs(normals * grid.cell_size)
-    axis = np.where((an[:, 0] >= an[:, 1]) & (an[:, 0] >= an[:, 2]), 0, np.where(an[:, 1] >= an[:, 2], 1, 2))
-    plane_axes = np.array([[1, 2], [2, 0], [0, 1]])[axis]  # (u, v) as projectToPlane in GLSL
+    axis = np.where((an[0] >= an[1]) & (an[0] >= an[2]), 0, np.where(an[1] >= an[2], 1, 2))
+    corners = np.ascontiguousarray(tri.transpose(2, 1, 0))  # (axis, corner, F)
+    corner_lo = np.minimum(np.minimum(corners[:, 0], corners[:, 1]), corners[:, 2])  # (3, F)
+    corner_hi = np.maximum(np.maximum(corners[:, 0], corners[:, 1]), corners[:, 2])
     res = np.array(grid.resolution)
-    # np.minimum over the corners: a reduction along the short axis is several times slower.
-    corner_lo = np.minimum(np.minimum(tri[:, 0], tri[:, 1]), tri[:, 2])
-    corner_hi = np.maximum(np.maximum(tri[:, 0], tri[:, 1]), tri[:, 2])
-    box_lo = np.take_along_axis(corner_lo, plane_axes, axis=1)
-    box_hi = np.take_along_axis(corner_hi, plane_axes, axis=1)
-    first, last = touch_range(box_lo, box_hi)
-    lo = np.maximum(first, 0)
-    hi = np.minimum(last + 1, res[plane_axes])
-    return axis, lo, np.maximum(hi - lo, 0)
+    lo = np.empty((len(axis), 2), dtype=np.int64)
+    count = np.empty((len(axis), 2), dtype=np.int64)
+    on_x, on_y = axis == 0, axis == 1
+    for j, shift in enumerate((1, 2)):  # (u, v) = (axis + 1, axis + 2) mod 3, as projectToPlane in GLSL
+        # Component (axis + shift) % 3 of each triangle (np.where: np.choose is ~5x slower).
+        p0, p1, p2 = (shift % 3, (1 + shift) % 3, (2 + shift) % 3)
+        first, last = touch_range(np.where(on_x, corner_lo[p0], np.where(on_y, corner_lo[p1], corner_lo[p2])),
+                                  np.where(on_x, corner_hi[p0], np.where(on_y, corner_hi[p1], corner_hi[p2])))
+        first = np.maximum(first, 0)
+        lo[:, j] = first
+        limit = np.where(on_x, res[p0], np.where(on_y, res[p1], res[p2]))
+        count[:, j] = np.maximum(np.minimum(last + 1, limit) - first, 0)
+    return axis, lo, count
 
 
 #: The inclusive cell box that holds no cell.
@@ -171,7 +180,7 @@ def upload(ctx: Context, grid: Grid, mesh: Mesh, method: str = "raster") -> Mesh
             "ibo": gl.buffer(mesh.faces.astype(np.uint32).tobytes()),
             "normals": gl.buffer(normals.tobytes()),
         })
-    tri = verts[mesh.faces]
+    tri = np.take(verts, mesh.faces, axis=0)  # fancy indexing with a 2D index is ~10x slower
     axis, first, count = column_pairs(grid, tri, normals64)
     per_tri = count[:, 0] * count[:, 1]
     start = np.zeros(len(tri) + 1, dtype=np.int64)

@@ -5,4 +5,13 @@ on the headless context, ``aogpu.render.figure.figure`` makes the five-panel fig
 ``aogpu render`` writes.
 """
 
-from .slices import slice_montage  # noqa: F401
+
+
+def __getattr__(name: str):
+    # ``aogpu.render.slice_montage`` on first use: slices imports PIL (~15 ms), which the
+    # ``aogpu`` command line would otherwise pay for at every start just to list ``--up``.
+    if name == "slice_montage":
+        from .slices import slice_montage
+
+        return slice_montage
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
