@@ -16,18 +16,16 @@ from .bake import bake  # noqa: E402
 from .mesh import prepare  # noqa: E402
 
 
+#: Loaded on first use, because a single bake never needs them: the numpy mirror of every
+#: stage, and the batch bake (concurrent.futures imports logging, ~20 ms).
+_LAZY = {"reference": (".reference", None), "batch": (".batch", None), "bake_many": (".batch", "bake_many")}
+
+
 def __getattr__(name: str):
-    # ``aogpu.reference`` (the numpy mirror of every stage) on first use: a bake never needs it.
-    if name == "reference":
+    if name in _LAZY:
         import importlib
 
-        return importlib.import_module(".reference", __name__)
+        module_name, attribute = _LAZY[name]
+        module = importlib.import_module(module_name, __name__)
+        return module if attribute is None else getattr(module, attribute)
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-
-
-__all__ = [
-    "AOVolume", "AogpuError", "BakeCache", "CellSize", "Context", "ContextError", "GPUError", "Grid",
-    "GridError", "Longest", "Mesh", "MeshError", "OCTANT_SIGNS", "OutputError", "SceneError",
-    "ShaderError", "VolumeFileError", "bake", "load", "load_mesh", "prepare",
-    "__version__",
-]

@@ -108,10 +108,11 @@ def _bake_line(name: str, volume) -> str:
 
 
 def _is_batch(args: argparse.Namespace) -> bool:
-    """Several inputs, a glob pattern, a folder, or an output folder: a batch bake."""
+    """Several inputs, a glob pattern, a folder, or an output named as a folder (``OUTDIR/``):
+    a batch bake. (``-o NAME`` that happens to be a folder stays an error for one mesh.)"""
     one = args.mesh[0]
     return (len(args.mesh) > 1 or glob.has_magic(one) or Path(one).is_dir()
-            or (args.out is not None and (args.out.endswith(("/", os.sep)) or Path(args.out).is_dir())))
+            or (args.out is not None and args.out.endswith(("/", os.sep))))
 
 
 def _bake_batch(args: argparse.Namespace) -> int:
@@ -300,7 +301,7 @@ def cmd_bench_stages(args: argparse.Namespace) -> int:
     for m in meshes:
         if not m.is_file():
             raise OutputError(f"benchmark mesh not found: {m}")
-    print(bench_main(meshes, args.resolutions, args.repeats, args.backend))
+    print(bench_main(meshes, args.resolutions, args.repeats, args.backend, processes=args.processes))
     return 0
 
 def _add_view_options(p: argparse.ArgumentParser) -> None:
@@ -345,7 +346,8 @@ def cmd_bench_speed(args: argparse.Namespace) -> int:
     resolutions = args.resolutions or ([16, 32] if args.quick else [16, 32, 64, 128])
     repeats = args.repeats or (3 if args.quick else 20)
     text = run(meshes, resolutions, repeats, scaling_mesh=meshes[-1], subdivisions=0 if args.quick else 2,
-               backend=args.backend, progress=not args.no_progress)
+               backend=args.backend, progress=not args.no_progress,
+               process_runs=args.processes if args.processes is not None else (2 if args.quick else 5))
     print(text)
     if args.out:
         with atomic_path(args.out) as tmp:
@@ -452,6 +454,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("meshes", nargs="+", help="mesh files")
     p.add_argument("-r", "--resolutions", type=int, nargs="+", default=[32, 64])
     p.add_argument("-n", "--repeats", type=int, default=20)
+    p.add_argument("--processes", type=int, default=5, metavar="N",
+                   help="also time whole `aogpu bake` processes, median of N (0: skip; default 5)")
     p.set_defaults(func=cmd_bench_stages)
     p = bench_sub.add_parser("speed", help="stages, dispatch strategies, scaling, skips and cold start")
     p.add_argument("meshes", nargs="*", help="mesh files (default: ../shared/meshes)")
@@ -459,6 +463,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("-r", "--resolutions", type=int, nargs="+", default=None)
     p.add_argument("-n", "--repeats", type=int, default=None, help="runs per row (default 20, quick 3)")
     p.add_argument("-o", "--out", default=None, help="also write the tables to this Markdown file")
+    p.add_argument("--processes", type=int, default=None, metavar="N",
+                   help="whole `aogpu bake` processes timed per row, median (default 5, quick 2)")
     p.add_argument("--no-progress", action="store_true")
     p.set_defaults(func=cmd_bench_speed)
     b = bench_sub.add_parser("accuracy", help="bake time against AO error vs ray-traced ground truth")

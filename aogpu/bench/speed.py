@@ -24,7 +24,7 @@ from ..mesh import Mesh, load_mesh
 from ..sweep import SWEEP_METHODS, full_box, sweep
 from ..voxelize import VOXELIZE_METHODS, occupied_box, upload, voxelize
 from .native import native_sweep
-from .stages import cold_start
+from .stages import cold_start, format_process_table, format_wall_table, process_table, wall_table
 
 
 @dataclass
@@ -131,23 +131,24 @@ def _incremental_row(ctx: Context, mesh: Mesh, res: int, repeats: int) -> list[s
 
 
 def run(meshes: Sequence[Path], resolutions: Sequence[int], repeats: int, scaling_mesh: Optional[Path],
-        subdivisions: int, backend: Optional[str], progress: bool = True) -> str:
+        subdivisions: int, backend: Optional[str], progress: bool = True, process_runs: int = 5) -> str:
     """All tables as Markdown text."""
     from tqdm import tqdm
 
     ctx = Context(backend)
     out = [f"GL_RENDERER: {ctx.renderer}", f"hot path, ms: median (min, ±spread) of {repeats} runs after a warm-up", ""]
     loaded = [load_mesh(p) for p in meshes]
-    bar = tqdm(total=len(loaded) * len(resolutions) * 2 + len(resolutions) * 5 + subdivisions + 6,
+    bar = tqdm(total=len(loaded) * len(resolutions) * 2 + len(resolutions) * 5 + subdivisions + 8,
                disable=not progress, desc="bench speed", leave=False)
     try:
         # 1. Stages, with the device's default methods.
         rows = []
         per_mesh_totals: dict[str, list[float]] = {}
-        for mesh in loaded:
+        for path, mesh in zip(meshes, loaded):
             for res in resolutions:
-                bake(mesh, res, context=ctx)
-                runs = [bake(mesh, res, context=ctx).timings for _ in range(repeats)]
+                # From the file: every stage does all its work; total is the call's wall time.
+                bake(path, res, context=ctx)
+                runs = [bake(path, res, context=ctx).timings for _ in range(repeats)]
                 stats = [Stat.of([r[s] for r in runs]) for s in STAGES + ("total",)]
                 rows.append([mesh.name, len(mesh.faces), f"{res}³"] + [f"{s.median:.2f}" for s in stats[:-1]]
                             + [str(stats[-1])])
@@ -156,6 +157,14 @@ def run(meshes: Sequence[Path], resolutions: Sequence[int], repeats: int, scalin
         v = bake(loaded[0], resolutions[0], context=ctx)
         out += [f"### Stages (voxelize: {v.settings['voxelize_method']}, sweep: {v.settings['sweep_method']})", "",
                 _table(["mesh", "faces", "res"] + list(STAGES) + ["total"], rows), ""]
+
+        # 1b. What a user waits for: the whole bake() call by kind of input, and whole processes.
+        res = 32 if 32 in resolutions else resolutions[0]
+        out += [f"### Wall time of aogpu.bake(X, {res}) by input (ms)", "",
+                format_wall_table(wall_table(meshes, res, repeats, ctx)), ""]
+        out += [f"### Whole processes, median of {process_runs}", "",
+                format_process_table(process_table(meshes, res, process_runs)), ""]
+        bar.update(2)
 
         # 2. Sweep layouts and skipping against the native single-thread C sweep.
         native = native_sweep()
@@ -196,7 +205,10 @@ def run(meshes: Sequence[Path], resolutions: Sequence[int], repeats: int, scalin
             for res in resolutions[:2]:
                 row = [mesh.name, len(mesh.faces), f"{res}³"]
                 for method in VOXELIZE_METHODS:
-                    runs = [bake(mesh, res, voxelize_method=method, context=ctx).timings for _ in range(repeats + 1)][1:]
+                    # Arrays, not the Mesh: a prepared Mesh keeps its upload, and this times it.
+                    arrays = (mesh.vertices, mesh.faces)
+                    runs = [bake(arrays, res, voxelize_method=method, context=ctx).timings
+                            for _ in range(repeats + 1)][1:]
                     row.append(str(Stat.of([r["upload"] + r["voxelize"] for r in runs])))
                 rows.append(row)
         bar.update(2)
@@ -213,7 +225,7 @@ def run(meshes: Sequence[Path], resolutions: Sequence[int], repeats: int, scalin
             faces, totals, rows = [], [], []
             for k in range(subdivisions + 1):
                 m = subdivided(base, k)
-                runs = [bake(m, 32, context=ctx).timings for _ in range(max(3, repeats // 4) + 1)][1:]
+                runs = [bake((m.vertices, m.faces), 32, context=ctx).timings for _ in range(max(3, repeats // 4) + 1)][1:]
                 s = Stat.of([r["total"] for r in runs])
                 faces.append(len(m.faces))
                 totals.append(s.median)

@@ -10,9 +10,11 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
 import statistics
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 from typing import Iterable, Sequence
@@ -61,15 +63,19 @@ def cold_start(backend: str | None = None, shader_cache: bool = True) -> dict:
 
 def stage_table(meshes: Sequence[Path], resolutions: Iterable[int], repeats: int = 20,
                 backend: str | None = None) -> tuple[list[dict], str]:
-    """Rows of median stage times (ms) with min and spread of the totals; also GL_RENDERER."""
+    """Rows of median stage times (ms) with min and spread of the totals; also GL_RENDERER.
+
+    Each bake starts from the file, so every stage does all its work (``prepare`` loads and
+    validates, ``upload`` sets the triangles up); ``total`` is the wall time of the call.
+    """
     ctx = Context(backend)
     rows = []
     try:
         for path in meshes:
             mesh = load_mesh(path)
             for res in resolutions:
-                bake(mesh, res, context=ctx)  # warm-up: compiles variants, faults in memory
-                runs = [bake(mesh, res, context=ctx).timings for _ in range(repeats)]
+                bake(path, res, context=ctx)  # warm-up: compiles variants, faults in memory
+                runs = [bake(path, res, context=ctx).timings for _ in range(repeats)]
                 row = {"mesh": mesh.name, "faces": len(mesh.faces), "res": res}
                 for stage in STAGES + ("total",):
                     row[stage] = statistics.median(r[stage] for r in runs) * 1e3
@@ -80,6 +86,86 @@ def stage_table(meshes: Sequence[Path], resolutions: Iterable[int], repeats: int
         return rows, ctx.renderer
     finally:
         ctx.release()
+
+
+def wall_table(meshes: Sequence[Path], resolution: int, repeats: int, ctx: Context) -> list[dict]:
+    """Median wall time (ms) of a whole ``aogpu.bake`` call per kind of input: a path, the
+    same ``trimesh.Trimesh`` passed again, a prepared ``aogpu.Mesh``; plus the device part
+    (voxelize + sweep + encode + readback) that no host work can remove."""
+    import trimesh
+
+    rows = []
+    for path in meshes:
+        tm = trimesh.load(str(path), process=False)
+        prepared = load_mesh(path)
+        row = {"mesh": prepared.name, "faces": len(prepared.faces), "res": resolution}
+        for kind, source in (("path", path), ("trimesh", tm), ("prepared", prepared)):
+            bake(source, resolution, context=ctx)
+            walls, device = [], []
+            for _ in range(repeats):
+                t = time.perf_counter()
+                v = bake(source, resolution, context=ctx)
+                walls.append(time.perf_counter() - t)
+                device.append(sum(v.timings[s] for s in ("voxelize", "sweep", "encode", "readback")))
+            row[kind] = statistics.median(walls) * 1e3
+            if kind == "prepared":
+                row["device"] = statistics.median(device) * 1e3
+        rows.append(row)
+    return rows
+
+
+def format_wall_table(rows: list[dict]) -> str:
+    lines = ["| mesh | faces | res | path | trimesh (again) | prepared Mesh | of which device stages |",
+             "|---|---|---|---|---|---|---|"]
+    for r in rows:
+        lines.append(f"| {r['mesh']} | {r['faces']} | {r['res']}³ | {r['path']:.2f} | {r['trimesh']:.2f} | "
+                     f"{r['prepared']:.2f} | {r['device']:.2f} |")
+    return "\n".join(lines)
+
+
+def _median_run(cmd: Sequence[str], runs: int, env: dict | None = None, fresh_cache: bool = False) -> float:
+    """Median wall seconds of a whole process (after one unmeasured run unless ``fresh_cache``:
+    then every run gets an empty Mesa shader cache, i.e. a first start ever)."""
+    times = []
+    for i in range(runs + (0 if fresh_cache else 1)):
+        run_env = dict(env or os.environ)
+        if fresh_cache:
+            run_env["MESA_SHADER_CACHE_DIR"] = tempfile.mkdtemp(prefix="aogpu-mesa-")
+        t = time.perf_counter()
+        r = subprocess.run(list(cmd), capture_output=True, text=True, env=run_env, timeout=300)
+        dt = time.perf_counter() - t
+        if r.returncode != 0:
+            raise RuntimeError(f"{' '.join(cmd)} failed: {r.stderr.strip().splitlines()[-1:]}")
+        if fresh_cache or i > 0:
+            times.append(dt)
+        if fresh_cache:
+            shutil.rmtree(run_env["MESA_SHADER_CACHE_DIR"], ignore_errors=True)
+    return statistics.median(times)
+
+
+def process_table(meshes: Sequence[Path], resolution: int = 32, runs: int = 5) -> list[list[str]]:
+    """Whole ``aogpu bake`` processes: one mesh each (warm and empty Mesa shader cache), and
+    all ``meshes`` in one batch process; median wall seconds of ``runs``."""
+    rows = []
+    with tempfile.TemporaryDirectory(prefix="aogpu-bench-") as tmp:
+        base = [sys.executable, "-m", "aogpu.cli", "bake"]
+        for path in meshes:
+            cmd = base + [str(path), "-r", str(resolution), "-o", str(Path(tmp) / "out.npz")]
+            warm = _median_run(cmd, runs)
+            cold = _median_run(cmd, max(1, runs // 2), fresh_cache=True)
+            rows.append([f"`aogpu bake {path.name} -r {resolution} -o out.npz`", f"{warm:.3f}", f"{cold:.3f}"])
+        if len(meshes) > 1:
+            cmd = base + [str(p) for p in meshes] + ["-r", str(resolution), "-o", str(Path(tmp) / "batch") + "/"]
+            warm = _median_run(cmd, runs)
+            rows.append([f"batch: `aogpu bake` of the {len(meshes)} meshes -o DIR/ (per mesh: "
+                         f"{warm / len(meshes):.3f})", f"{warm:.3f}", "-"])
+    return rows
+
+
+def format_process_table(rows: list[list[str]]) -> str:
+    lines = ["| process | warm Mesa shader cache, s | empty shader cache, s |", "|---|---|---|"]
+    lines += ["| " + " | ".join(r) + " |" for r in rows]
+    return "\n".join(lines)
 
 
 def format_table(rows: list[dict]) -> str:
@@ -94,8 +180,14 @@ def format_table(rows: list[dict]) -> str:
     return "\n".join(lines)
 
 
-def main(meshes: Sequence[Path], resolutions: Sequence[int], repeats: int, backend: str | None) -> str:
+def main(meshes: Sequence[Path], resolutions: Sequence[int], repeats: int, backend: str | None,
+         processes: int = 5) -> str:
     rows, renderer = stage_table(meshes, resolutions, repeats, backend)
+    ctx = Context(backend)
+    try:
+        walls = wall_table(meshes, list(resolutions)[0], repeats, ctx)
+    finally:
+        ctx.release()
     out = [f"GL_RENDERER: {renderer}"]
     for cache in (False, True):
         cold = cold_start(backend, shader_cache=cache)
@@ -103,6 +195,10 @@ def main(meshes: Sequence[Path], resolutions: Sequence[int], repeats: int, backe
                    f"{cold['context'] * 1e3:.1f} ms, first compilation "
                    f"{(cold['first_bake'] - cold['warm_bake']) * 1e3:.1f} ms "
                    f"(first 8³ bake {cold['first_bake'] * 1e3:.1f} ms, second {cold['warm_bake'] * 1e3:.1f} ms)")
-    out += [f"hot path: median of {repeats} bakes after one warm-up, ms per stage; min and spread of the total",
-            "", format_table(rows)]
+    out += [f"hot path: median of {repeats} bakes after one warm-up, ms per stage; min and spread of the total "
+            "(the wall time of the bake() call, from the file)", "", format_table(rows), "",
+            f"wall time of aogpu.bake(X, {list(resolutions)[0]}) by input, ms (median of {repeats})", "",
+            format_wall_table(walls)]
+    if processes > 0:
+        out += ["", f"whole processes, median of {processes}", "", format_process_table(process_table(meshes, 32, processes))]
     return "\n".join(out)
