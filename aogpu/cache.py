@@ -1,40 +1,20 @@
 """Bake cache: an unchanged mesh with unchanged settings is not baked again.
 
-Keyed by the mesh's content digest and every setting that changes the result (grid bounds
-and shape, seeding, combine function). In memory (LRU), optionally backed by a folder of
+Keyed by :meth:`aogpu.options.BakeOptions.key`: the mesh's content digest and every setting
+that changes the result (grid bounds and shape, seeding, combine function). In memory (LRU), optionally backed by a folder of
 ``.npz`` volumes. Methods that only change speed (voxelisation and sweep layouts, skipping)
 give identical results and are not part of the key.
 """
 
 from __future__ import annotations
 
-import hashlib
-import json
 import os
 from collections import OrderedDict
 from pathlib import Path
 from typing import Optional
 
-import numpy as np
-
 from .errors import VolumeFileError
-from .grid import Grid
-from .mesh import Mesh
 from .volume import AOVolume, load
-
-
-def bake_key(mesh: Mesh, grid: Grid, two_sided: bool, combine: str, exclude_self: bool,
-             keep_octants: bool) -> str:
-    payload = {
-        "mesh": mesh.digest,
-        "bounds": np.asarray(grid.bounds, dtype=np.float64).tobytes().hex(),
-        "resolution": list(grid.resolution),
-        "two_sided": bool(two_sided),
-        "combine": combine,
-        "exclude_self": bool(exclude_self),
-        "octants": bool(keep_octants),
-    }
-    return hashlib.sha256(json.dumps(payload, sort_keys=True).encode()).hexdigest()
 
 
 class BakeCache:

@@ -14,31 +14,12 @@ from typing import Optional, Sequence
 import numpy as np
 
 from .errors import AogpuError, GridError, OutputError
+from .options import BakeOptions
 
 
 class _OneLineParser(argparse.ArgumentParser):
     def error(self, message: str) -> None:  # argparse prints usage over several lines
         self.exit(2, f"aogpu: error: {message} (see aogpu --help)\n")
-
-
-def _resolution(text: str):
-    from .grid import CellSize, Longest
-
-    kind, sep, value = text.partition(":")
-    try:
-        if sep and kind == "longest":
-            return Longest(int(value))
-        if sep and kind == "cell":
-            return CellSize(float(value))
-        values = [int(p) for p in text.split(",")]
-    except ValueError:
-        values = []
-    if len(values) == 1:
-        return values[0]
-    if len(values) == 3:
-        return tuple(values)
-    raise argparse.ArgumentTypeError(
-        f"resolution must be N, NX,NY,NZ, longest:N or cell:SIZE, got {text!r}")
 
 
 def _image_size(text: str) -> tuple[int, int]:
@@ -77,9 +58,7 @@ def cmd_bake(args: argparse.Namespace) -> int:
     if args.out is not None:
         _check_volume_output(Path(args.out), args.encoding)
     ctx = Context(args.backend)
-    volume = bake(args.mesh, args.resolution, eps=args.eps, two_sided=args.two_sided,
-                  combine=args.combine, exclude_self=not args.keep_self, context=ctx,
-                  memory_budget=args.memory_budget)
+    volume = bake(args.mesh, BakeOptions.from_args(args), context=ctx)
     nx, ny, nz = volume.resolution
     dropped = volume.settings["dropped_faces"]
     line = (f"{Path(args.mesh).name}: {volume.settings['faces']} faces"
@@ -168,7 +147,7 @@ def cmd_demo(args: argparse.Namespace) -> int:
             raise OutputError(f"output {path} must end in .png")
     ctx = Context(args.backend)
     model = load_mesh(demo_model())
-    volume = bake(model, args.resolution, context=ctx)
+    volume = bake(model, BakeOptions.from_args(args), context=ctx)
     up, seconds = _write_figure(model, volume, ctx, args, out)
     if args.slices:
         _save_png(slice_montage(volume, axis="y"), Path(args.slices))
@@ -198,7 +177,7 @@ def cmd_render(args: argparse.Namespace) -> int:
                             f"{volume.bounds.tolist()}); bake it from this mesh")
         baked = f"volume {Path(args.volume).name}"
     else:
-        volume = bake(mesh, args.resolution, two_sided=args.two_sided, context=ctx)
+        volume = bake(mesh, BakeOptions.from_args(args), context=ctx)
         baked = f"bake {volume.timings['total'] * 1e3:.1f} ms"
     up, seconds = _write_figure(mesh, volume, ctx, args, out)
     nx, ny, nz = volume.resolution
@@ -328,18 +307,9 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("bake", help="bake a mesh into a volume")
     p.add_argument("mesh", help="mesh file (OBJ, PLY, STL, OFF, GLB/glTF)")
-    p.add_argument("-r", "--resolution", type=_resolution, default=32, help="N (cube), NX,NY,NZ, longest:N or cell:SIZE (cubic cells; default 32)")
-    p.add_argument("--eps", type=float, default=0.5, help="bounds growth parameter (default 0.5)")
-    p.add_argument("--two-sided", action="store_true", help="seed back faces too")
-    p.add_argument("--combine", default="scaled", help="sweep combine function (scaled, willmott, average, "
-                   "max, blend; default scaled)")
-    p.add_argument("--keep-self", action="store_true",
-                   help="keep each cell's own seed in what it sees (Willmott's published sweep: "
-                   "--combine willmott --keep-self)")
+    BakeOptions.add_arguments(p)
     p.add_argument("-o", "--out", default=None, help="write the volume to OUT.npz, .ktx2, .exr or .raw (+ .json)")
     p.add_argument("--encoding", choices=ENCODING_CHOICES, default=None, help=ENCODING_HELP)
-    p.add_argument("--memory-budget", default=None,
-                   help="refuse bakes needing more memory, e.g. 2G (default $AOGPU_MEMORY_BUDGET, else 4G)")
     p.set_defaults(func=cmd_bake)
 
     p = sub.add_parser("export", help="convert a volume file to another format")
@@ -352,7 +322,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_info)
 
     p = sub.add_parser("demo", help="bake the built-in model and write its figure (see render)")
-    p.add_argument("-r", "--resolution", type=_resolution, default=32)
+    BakeOptions.add_arguments(p, ("resolution",))
     p.add_argument("-o", "--out", default="aogpu-demo.png", help="output PNG (default aogpu-demo.png)")
     p.add_argument("--slices", default=None, metavar="PNG", help="also write a montage of the volume's slices")
     _add_view_options(p)
@@ -395,8 +365,7 @@ def build_parser() -> argparse.ArgumentParser:
                                       "term, scene without and with AO")
     p.add_argument("mesh", help="mesh file (OBJ, PLY, STL, OFF, GLB/glTF)")
     p.add_argument("-o", "--out", required=True, help="output PNG")
-    p.add_argument("-r", "--resolution", type=_resolution, default=32, help="N or NX,NY,NZ (default 32)")
-    p.add_argument("--two-sided", action="store_true", help="bake with back faces seeded too")
+    BakeOptions.add_arguments(p, ("resolution", "two_sided", "combine", "exclude_self"))
     p.add_argument("--volume", default=None, metavar="NPZ", help="use a volume saved by aogpu bake instead of baking")
     _add_view_options(p)
     p.set_defaults(func=cmd_render)

@@ -55,6 +55,11 @@ SCALED_REFERENCE_CELLS = 16
 DEFAULT_COMBINE = "scaled"
 DEFAULT_EXCLUDE_SELF = True
 
+#: The voxeliser's two layouts (identical results; see :mod:`aogpu.voxelize`).
+VOXELIZE_METHODS = ("raster", "columns")
+#: The sweep's two layouts (identical results; see :mod:`aogpu.sweep`).
+SWEEP_METHODS = ("rows", "planes")
+
 
 def combine_lambda(resolution: "Resolution") -> float:
     """Weight of the product term of the ``scaled`` combine, ``(a + b + c - lambda*abc) / 3``.

@@ -11,16 +11,17 @@ from __future__ import annotations
 
 import time
 from contextlib import contextmanager
-from typing import Iterator, Optional, Sequence
+from typing import Any, Iterator, Optional, Union
 
 import numpy as np
 
-from .bake import bake_settings, check_settings, make_grid
+from .bake import check_device
 from .encode import encode, read_volume
 from .errors import MeshError
 from .gl.context import Context, default_context
-from .grid import DEFAULT_COMBINE, DEFAULT_EPS, DEFAULT_EXCLUDE_SELF, Grid, Resolution
+from .grid import Grid, Resolution
 from .mesh import Mesh, MeshSource, load_mesh
+from .options import BakeOptions
 from .sweep import choose_method as choose_sweep
 from .sweep import read_swept, sweep
 from .voxelize import (EMPTY_BOX, Coverage, cell_box, choose_method, clear_box, occupied_box, touch_range,
@@ -52,16 +53,14 @@ class LiveBake:
     geometry moved outside it is clipped, as in any bake on explicit bounds.
     """
 
-    def __init__(self, mesh: MeshSource, resolution: Resolution = 32, *, eps: float = DEFAULT_EPS,
-                 bounds: Optional[Sequence[Sequence[float]]] = None, two_sided: bool = False,
-                 combine: str = DEFAULT_COMBINE, exclude_self: bool = DEFAULT_EXCLUDE_SELF,
-                 context: Optional[Context] = None) -> None:
+    def __init__(self, mesh: MeshSource, options: Union[BakeOptions, Resolution, None] = None, *,
+                 context: Optional[Context] = None, **overrides: Any) -> None:
+        self.options = BakeOptions.resolve(options, **overrides)
         self.mesh = load_mesh(mesh)
-        self.grid = make_grid(self.mesh, resolution, eps, bounds)
+        self.grid = self.options.grid(self.mesh)
         self.ctx = context or default_context()
-        check_settings(combine, self.grid, self.ctx)
-        self.two_sided, self.combine, self.exclude_self, self.eps = two_sided, combine, exclude_self, eps
-        self.explicit_bounds = bounds is not None
+        check_device(self.options, self.grid, self.ctx, n_vertices=len(self.mesh.vertices),
+                     n_faces=len(self.mesh.faces))
         self._faces = self.mesh.faces.copy()  # the topology every update must keep
         self.ctx.make_current()
         self.timings: dict[str, float] = {}
@@ -79,9 +78,9 @@ class LiveBake:
         self.timings[stage] = time.perf_counter() - start
 
     def _voxelize(self, mesh: Mesh, into: Optional[Coverage]) -> Coverage:
-        up = upload(self.ctx, self.grid, mesh, choose_method(self.ctx))
+        up = upload(self.ctx, self.grid, mesh, choose_method(self.ctx, self.options.voxelize_method))
         try:
-            return voxelize(self.ctx, self.grid, up, self.two_sided, into=into)
+            return voxelize(self.ctx, self.grid, up, self.options.two_sided, into=into)
         finally:
             up.release()
 
@@ -92,9 +91,10 @@ class LiveBake:
 
     def _full(self) -> None:
         self.coverage = self._voxelize(self.mesh, None)
-        self.swept = sweep(self.ctx, self.grid, self.coverage.seeds, self.combine,
-                           occupied=occupied_box(self.grid, self.mesh), method=choose_sweep(self.ctx),
-                           exclude_self=self.exclude_self)
+        o = self.options
+        self.swept = sweep(self.ctx, self.grid, self.coverage.seeds, o.combine,
+                           occupied=occupied_box(self.grid, self.mesh) if o.skip_empty else None,
+                           method=choose_sweep(self.ctx, o.sweep_method), exclude_self=o.exclude_self)
         self._encode()
 
     def update(self, vertices: np.ndarray) -> dict[str, float]:
@@ -126,21 +126,22 @@ class LiveBake:
                               normals=new_mesh.normals[near], box=new_mesh.bounds)
                 self._voxelize(subset, self.coverage)
         with self._timed("sweep"):
-            sweep(self.ctx, self.grid, self.coverage.seeds, self.combine, occupied=dirty,
-                  method=choose_sweep(self.ctx), out=self.swept, exclude_self=self.exclude_self)
+            o = self.options
+            sweep(self.ctx, self.grid, self.coverage.seeds, o.combine, occupied=dirty,
+                  method=choose_sweep(self.ctx, o.sweep_method), out=self.swept, exclude_self=o.exclude_self)
         with self._timed("encode"):
             self._encode()
         self.mesh = new_mesh
         return self.timings
 
-    def volume(self, keep_octants: bool = False) -> AOVolume:
-        """Read the current volume back (the texture itself stays on the GPU: ``.texture``)."""
+    def volume(self, keep_octants: Optional[bool] = None) -> AOVolume:
+        """Read the current volume back (the texture itself stays on the GPU: ``.texture``);
+        ``keep_octants`` (default: the options') also reads the swept octants."""
         self.ctx.make_current()
         data = read_volume(self.grid, self.texture)
-        octants = read_swept(self.grid, self.swept) if keep_octants else None
-        settings = bake_settings(self.mesh, self.grid, eps=self.eps, explicit_bounds=self.explicit_bounds,
-                                 two_sided=self.two_sided, combine=self.combine, exclude_self=self.exclude_self,
-                                 method="gpu-sweep-live")
+        keep = self.options.keep_octants if keep_octants is None else keep_octants
+        octants = read_swept(self.grid, self.swept) if keep else None
+        settings = self.options.metadata(self.mesh, method="gpu-sweep-live")
         return AOVolume(data=data, bounds=self.grid.bounds.copy(), settings=settings, octants=octants,
                         timings=dict(self.timings))
 

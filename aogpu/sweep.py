@@ -26,9 +26,7 @@ import numpy as np
 
 from .errors import GridError
 from .gl.context import Context
-from .grid import COMBINE_MODES, DEFAULT_COMBINE, DEFAULT_EXCLUDE_SELF, Grid, N_OCTANTS, combine_lambda
-
-SWEEP_METHODS = ("rows", "planes")
+from .grid import COMBINE_MODES, DEFAULT_COMBINE, DEFAULT_EXCLUDE_SELF, SWEEP_METHODS, Grid, N_OCTANTS, combine_lambda
 
 
 def combine_define(combine: str) -> int:

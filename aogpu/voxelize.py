@@ -30,10 +30,9 @@ import numpy as np
 
 from .errors import GridError
 from .gl.context import Context
-from .grid import Grid, N_OCTANTS
+from .grid import VOXELIZE_METHODS, Grid, N_OCTANTS
 from .mesh import Mesh
 
-VOXELIZE_METHODS = ("raster", "columns")
 
 #: Farthest a vertex may lie from the grid, in cells: float32's integers are exact to 2^24.
 MAX_GRID_COORDINATE = float(2**24)

@@ -214,15 +214,16 @@ def test_memory_estimate_counts_the_stage_buffers():
 
 def test_device_texture_limit(ctx):
     """A device whose 3D textures are smaller than the resolution (a stand-in context)."""
-    from aogpu.bake import check_settings
+    from aogpu.bake import check_device
     from aogpu.grid import Grid
+    from aogpu.options import BakeOptions
 
     class Small:
         max_3d_texture_size = 64
         max_storage_block_size = 1 << 30
 
     with pytest.raises(GridError, match="largest 3D texture \\(64\\)"):
-        check_settings("willmott", Grid.make([[0, 0, 0], [1, 1, 1]], 65), Small())
+        check_device(BakeOptions(combine="willmott"), Grid.make([[0, 0, 0], [1, 1, 1]], 65), Small())
 
 
 def test_released_context():

@@ -17,7 +17,7 @@ import pytest
 
 import aogpu
 from aogpu import reference as ref
-from aogpu.bake import make_grid
+from aogpu.options import BakeOptions
 from aogpu.encode import encode, read_volume
 from aogpu.grid import COMBINE_MODES, DIRECTION_EPSILON, OCTANT_SIGNS, Grid
 from aogpu.mesh import load_mesh
@@ -71,7 +71,7 @@ def test_glsl_conventions_match_python(ctx):
 @pytest.mark.parametrize("name", MESH_NAMES)
 def test_voxelize_shared_meshes(ctx, name, res, method):
     mesh = load_mesh(mesh_path(name))
-    grid = make_grid(mesh, res)
+    grid = BakeOptions(resolution=res).grid(mesh)
     seeds, covered = gpu_coverage(ctx, grid, mesh, method=method)
     covered_ref, ambiguous = assert_coverage_matches_reference(grid, mesh, seeds, covered)
     assert covered.sum() > 0.5 * res * res  # a surface, not a speck
@@ -126,7 +126,7 @@ def test_voxelize_single_triangle_on_a_plane_and_subcell_triangles(ctx, method):
 @pytest.mark.parametrize("method", VOXELIZE_METHODS)
 def test_voxelize_two_sided(ctx, method):
     mesh = load_mesh(mesh_path("plant2"))
-    grid = make_grid(mesh, 32)
+    grid = BakeOptions(resolution=32).grid(mesh)
     seeds, covered = gpu_coverage(ctx, grid, mesh, two_sided=True, method=method)
     assert_coverage_matches_reference(grid, mesh, seeds, covered, two_sided=True)
 

@@ -20,8 +20,9 @@ def local_edit(vertices: np.ndarray, center_index: int, radius: float, shift) ->
 
 def assert_same_as_full_bake(ctx, live: LiveBake, vertices, faces):
     got = live.volume(keep_octants=True)
-    want = aogpu.bake((vertices, faces), live.grid.resolution, bounds=live.grid.bounds,
-                      two_sided=live.two_sided, combine=live.combine, keep_octants=True, context=ctx)
+    # The same options on the live bake's fixed grid.
+    want = aogpu.bake((vertices, faces), live.options, resolution=live.grid.resolution, bounds=live.grid.bounds,
+                      keep_octants=True, context=ctx)
     np.testing.assert_array_equal(got.octants, want.octants)
     np.testing.assert_array_equal(got.data, want.data)
 

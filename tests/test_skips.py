@@ -8,7 +8,7 @@ import trimesh
 
 import aogpu
 from aogpu import CellSize, GridError, Longest
-from aogpu.bake import make_grid
+from aogpu.options import BakeOptions
 from aogpu.grid import fitted_grid
 from aogpu.mesh import load_mesh
 from conftest import mesh_path

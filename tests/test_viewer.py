@@ -10,7 +10,8 @@ from PIL import Image, ImageDraw, ImageFilter
 from aogpu.errors import SceneError
 from aogpu.render.renderer import Renderer, to_uint8
 from aogpu.render.transforms import transform_points
-from aogpu.viewer.state import (KEY_HELP, MAX_OBJECTS, RESOLUTIONS, BakeSettings, ViewerState)
+from aogpu.viewer.state import (KEY_HELP, MAX_OBJECTS, RESOLUTIONS, ViewerState)
+from aogpu.options import BakeOptions
 from aogpu.volume import AOVolume
 
 from conftest import mesh_path
@@ -28,7 +29,7 @@ class FakeClock:
 
 def fake_baker(calls: list):
     """Stands in for the GPU bake in pure-logic tests: an empty volume on the mesh's box."""
-    def baker(mesh, settings: BakeSettings, keep_octants: bool) -> AOVolume:
+    def baker(mesh, settings: BakeOptions, keep_octants: bool) -> AOVolume:
         calls.append((mesh.name, settings, keep_octants))
         n = settings.resolution
         lo, hi = mesh.bounds
@@ -82,11 +83,13 @@ def test_settings_rebake_and_moves_do_not():
         assert s.objects[0].volume.resolution == (n, n, n)
     with pytest.raises(SceneError):
         s.set_resolution(48)
+    assert s.settings == BakeOptions(resolution=128)        # the library's defaults otherwise
+    s.set_combine("willmott")
     s.cycle_combine()
     assert s.settings.combine == "average" and s.needs_bake
     s.toggle_two_sided(); s.cycle_voxelize_method(); s.cycle_sweep_method()
     s.process()
-    assert calls[-1][1] == BakeSettings(128, "average", True, "raster", "rows")
+    assert calls[-1][1] == BakeOptions(resolution=128, combine="average", two_sided=True, voxelize_method="raster", sweep_method="rows")
     n = len(calls)
     s.rebake(); s.process()
     assert len(calls) == n + 1

@@ -11,14 +11,14 @@ from __future__ import annotations
 
 import math
 import time
-from typing import Optional, Sequence
+from typing import Any, Union
 
 import numpy as np
 
-from ..bake import make_grid
-from ..grid import DEFAULT_EPS, DIRECTION_EPSILON, Resolution
+from ..grid import DIRECTION_EPSILON, Resolution
 from ..groundtruth import any_hit, embree_intersector, face_normals
 from ..mesh import MeshSource, load_mesh
+from ..options import BakeOptions
 from ..volume import AOVolume
 
 
@@ -55,9 +55,9 @@ def front_hits(intersector, normals: np.ndarray, origins: np.ndarray, directions
     return out
 
 
-def bake_raycast(mesh: MeshSource, resolution: Resolution = 32, rays: int = 64, *, eps: float = DEFAULT_EPS,
-                 bounds: Optional[Sequence[Sequence[float]]] = None, seed: int = 0, front_only: bool = False,
-                 cells_per_chunk: int = 8192) -> AOVolume:
+def bake_raycast(mesh: MeshSource, options: Union[BakeOptions, Resolution, None] = None, rays: int = 64, *,
+                 seed: int = 0, front_only: bool = False, cells_per_chunk: int = 8192,
+                 **overrides: Any) -> AOVolume:
     """Ray-cast bake on the grid :func:`aogpu.bake` would use; ``timings['total']`` in seconds.
 
     ``front_only`` counts a ray as blocked only when the first face it meets faces the cell
@@ -66,7 +66,8 @@ def bake_raycast(mesh: MeshSource, resolution: Resolution = 32, rays: int = 64, 
     The time covers building Embree's BVH, casting and encoding, not loading the mesh.
     """
     m = load_mesh(mesh)
-    grid = make_grid(m, resolution, eps, bounds)
+    opts = BakeOptions.resolve(options, **overrides)
+    grid = opts.grid(m)
     t0 = time.perf_counter()
     intersector = embree_intersector(m)
     normals = face_normals(m)
@@ -86,7 +87,7 @@ def bake_raycast(mesh: MeshSource, resolution: Resolution = 32, rays: int = 64, 
         data[s:s + len(c), 3] = w
     seconds = time.perf_counter() - t0
     settings = {"method": "raycast", "rays": int(rays), "seed": int(seed), "front_only": bool(front_only),
-                "eps": None if bounds is not None else float(eps), "mesh": m.name, "mesh_sha256": m.digest,
+                "eps": None if opts.explicit_bounds else float(opts.eps), "mesh": m.name, "mesh_sha256": m.digest,
                 "faces": int(len(m.faces))}
     return AOVolume(data=data.reshape(grid.shape + (4,)).astype(np.float32), bounds=grid.bounds.copy(),
                     settings=settings, timings={"total": seconds})

@@ -16,7 +16,8 @@ from typing import Callable, Optional, Sequence
 
 import numpy as np
 
-from ..bake import STAGES, bake, make_grid
+from ..bake import STAGES, bake
+from ..options import BakeOptions
 from ..cache import BakeCache
 from ..gl.context import Context
 from ..grid import Longest
@@ -74,7 +75,7 @@ def subdivided(mesh: Mesh, times: int) -> Mesh:
 
 
 def _sweep_time(ctx: Context, mesh: Mesh, res: int, method: str, skip: bool, repeats: int) -> Stat:
-    grid = make_grid(mesh, res)
+    grid = BakeOptions(resolution=res).grid(mesh)
     up = upload(ctx, grid, mesh, "columns")
     cov = voxelize(ctx, grid, up)
     box = occupied_box(grid, mesh) if skip else full_box(grid)
@@ -168,7 +169,7 @@ def run(meshes: Sequence[Path], resolutions: Sequence[int], repeats: int, scalin
                     cells[(method, skip)] = _sweep_time(ctx, ref_mesh, res, method, skip, repeats)
                     bar.update(1)
             if native is not None:
-                grid = make_grid(ref_mesh, res)
+                grid = BakeOptions(resolution=res).grid(ref_mesh)
                 up = upload(ctx, grid, ref_mesh, "columns")
                 cov = voxelize(ctx, grid, up)
                 seeds = np.frombuffer(cov.seeds.read(), np.float32).reshape((8,) + grid.shape)

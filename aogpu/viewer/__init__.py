@@ -2,4 +2,4 @@
 as a method and needs no window, :mod:`~aogpu.viewer.draw` draws a state through the offscreen
 renderer plus overlays, :mod:`~aogpu.viewer.app` is the moderngl-window window."""
 
-from .state import BakeSettings, ViewerState  # noqa: F401
+from .state import ViewerState  # noqa: F401

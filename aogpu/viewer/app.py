@@ -20,10 +20,11 @@ from ..errors import AogpuError, ContextError
 from ..gl.context import Context
 from ..grid import Grid
 from ..mesh import Mesh
+from ..options import BakeOptions
 from .. import voxelize as voxelize_stage
 from .draw import ViewerRenderer
 from .overlay import DIM, ERROR, WHITE, text_panel
-from .state import KEY_HELP, BakeSettings, ViewerState
+from .state import KEY_HELP, ViewerState
 
 #: Window backends ``--window`` accepts (moderngl-window names); ``headless`` draws on EGL.
 WINDOWS = ("pyglet", "glfw", "headless")
@@ -31,18 +32,17 @@ WINDOWS = ("pyglet", "glfw", "headless")
 TEXT_REFRESH = 0.25
 
 
-def make_baker(ctx: Context) -> Callable[[Mesh, BakeSettings, bool], object]:
+def make_baker(ctx: Context) -> Callable[[Mesh, BakeOptions, bool], object]:
     """A :data:`~aogpu.viewer.state.Baker` running ``aogpu.bake`` on ``ctx``."""
-    def baker(mesh: Mesh, s: BakeSettings, keep_octants: bool):
-        return bake(mesh, s.resolution, combine=s.combine, two_sided=s.two_sided, keep_octants=keep_octants,
-                    voxelize_method=s.voxelize_method, sweep_method=s.sweep_method, context=ctx)
+    def baker(mesh: Mesh, s: BakeOptions, keep_octants: bool):
+        return bake(mesh, s.replace(keep_octants=keep_octants), context=ctx)
     return baker
 
 
-def make_coverage(ctx: Context) -> Callable[[Mesh, Grid, BakeSettings], tuple]:
+def make_coverage(ctx: Context) -> Callable[[Mesh, Grid, BakeOptions], tuple]:
     """A :data:`~aogpu.viewer.state.CoverageFn`: the bake's own voxelise stage on ``ctx``,
     returning (covered (nz, ny, nx) bool, largest octant seed (nz, ny, nx) float32)."""
-    def coverage(mesh: Mesh, grid: Grid, s: BakeSettings) -> tuple:
+    def coverage(mesh: Mesh, grid: Grid, s: BakeOptions) -> tuple:
         ctx.make_current()
         method = voxelize_stage.choose_method(ctx, s.voxelize_method)
         uploaded = voxelize_stage.upload(ctx, grid, mesh, method)

@@ -18,14 +18,13 @@ from typing import Callable, Optional, Sequence
 import numpy as np
 
 from ..errors import AogpuError, SceneError
-from ..grid import COMBINE_MODES, Grid
+from ..grid import COMBINE_MODES, SWEEP_METHODS, VOXELIZE_METHODS, Grid
 from ..mesh import Mesh, load_mesh
+from ..options import BakeOptions
 from ..render.geometry import choose_up
 from ..render.scene import Camera, Ground, Scene, SceneObject, placement
 from ..render.transforms import UP_AXES, rotation, transform_points, translation
-from ..sweep import SWEEP_METHODS
 from ..volume import AOVolume
-from ..voxelize import VOXELIZE_METHODS
 
 #: Resolutions the number keys 1-4 choose.
 RESOLUTIONS = (16, 32, 64, 128)
@@ -47,28 +46,11 @@ MESSAGE_SECONDS = 8.0
 SLICE_SPEED = 0.25
 
 
-@dataclass(frozen=True)
-class BakeSettings:
-    """What a bake is asked for; ``None`` methods mean the device's default."""
-
-    resolution: int = 32
-    combine: str = "willmott"
-    two_sided: bool = False
-    voxelize_method: Optional[str] = None
-    sweep_method: Optional[str] = None
-
-    def describe(self) -> str:
-        vox = self.voxelize_method or "auto"
-        swp = self.sweep_method or "auto"
-        sides = "two-sided" if self.two_sided else "one-sided"
-        return f"{self.resolution}^3 {self.combine} {sides} vox:{vox} sweep:{swp}"
-
-
 #: ``baker(mesh, settings, keep_octants) -> AOVolume`` with ``volume.timings`` in seconds.
-Baker = Callable[[Mesh, BakeSettings, bool], AOVolume]
+Baker = Callable[[Mesh, BakeOptions, bool], AOVolume]
 #: ``coverage(mesh, grid, settings) -> (covered, seed)``: (nz, ny, nx) bool cells the mesh meets
 #: and (nz, ny, nx) float32 largest octant seed per cell (the bake's voxelise stage).
-CoverageFn = Callable[[Mesh, Grid, BakeSettings], np.ndarray]
+CoverageFn = Callable[[Mesh, Grid, BakeOptions], np.ndarray]
 
 
 @dataclass
@@ -82,10 +64,10 @@ class ViewerObject:
     position: np.ndarray                  # (x, z) on the ground, world units
     yaw: float = 0.0                      # degrees about world +y through the object's centre
     volume: Optional[AOVolume] = None
-    baked: Optional[BakeSettings] = None  # settings of ``volume``
+    baked: Optional[BakeOptions] = None  # settings of ``volume``
     coverage: Optional[tuple] = None   # (covered, seed) on ``volume``'s grid, see CoverageFn
     path: Optional[Path] = None
-    failed: Optional[BakeSettings] = None  # settings whose bake failed (not retried)
+    failed: Optional[BakeOptions] = None  # settings whose bake failed (not retried)
 
     @property
     def model(self) -> np.ndarray:
@@ -137,7 +119,7 @@ class ViewerState:
         self.clock = clock
         self.objects: list[ViewerObject] = []
         self.selected: Optional[int] = None
-        self.settings = BakeSettings()
+        self.settings = BakeOptions()  # the library's defaults
         self.view = OrbitView()
         self.ao = True
         self.ao_only = False
@@ -588,7 +570,7 @@ KEY_HELP = (
     ("S / X / O", "slice: off-W-direction-octant / axis / next octant"),
     (", . / M", "move slice / slice moves by itself"),
     ("1 2 3 4", "resolution 16 32 64 128 (re-bakes)"),
-    ("C / D", "combine willmott-average-max / two-sided"),
+    ("C / D", "next combine function / two-sided"),
     ("G / W / Enter", "voxelise method / sweep method / bake again"),
     ("L / Delete / drop a file", "load next mesh in folder / remove selected / load it"),
     ("P / F / R", "screenshot / frame all / reset camera"),
