@@ -11,6 +11,7 @@ from .gl.context import Context  # noqa: E402
 from .mesh import Mesh, load_mesh  # noqa: E402
 from .grid import CellSize, Grid, Longest, OCTANT_SIGNS  # noqa: E402
 from .volume import AOVolume, load  # noqa: E402
+from .options import BakeOptions  # noqa: E402
 from .cache import BakeCache  # noqa: E402
 from .bake import bake  # noqa: E402
 from .mesh import prepare  # noqa: E402
@@ -29,3 +30,11 @@ def __getattr__(name: str):
         module = importlib.import_module(module_name, __name__)
         return module if attribute is None else getattr(module, attribute)
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+__all__ = [
+    "AOVolume", "AogpuError", "BakeCache", "BakeOptions", "CellSize", "Context", "ContextError", "GPUError", "Grid",
+    "GridError", "Longest", "Mesh", "MeshError", "OCTANT_SIGNS", "OutputError", "SceneError",
+    "ShaderError", "VolumeFileError", "bake", "bake_many", "load", "load_mesh", "prepare",
+    "__version__",
+]

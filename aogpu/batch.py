@@ -13,12 +13,15 @@ import time
 from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Iterable, Iterator, Optional, Sequence
+from typing import Any, Iterable, Iterator, Optional, Sequence, Union
 
 from .bake import bake
+from .cache import BakeCache
 from .errors import AogpuError, MeshError
 from .gl.context import Context, default_context
+from .grid import Resolution
 from .mesh import Mesh, MeshSource, load_mesh
+from .options import BakeOptions
 from .volume import AOVolume
 
 #: File extensions a folder given as input is searched for (what trimesh reads as meshes).
@@ -48,14 +51,16 @@ def _load(source: MeshSource) -> Mesh:
     return load_mesh(source)
 
 
-def bake_many(sources: Iterable[MeshSource], resolution: Any = 32, *, context: Optional[Context] = None,
-              **bake_args: Any) -> Iterator[BatchResult]:
-    """Bake each source with the same settings (those of :func:`aogpu.bake`) on one context.
+def bake_many(sources: Iterable[MeshSource], options: Union[BakeOptions, Resolution, None] = None, *,
+              context: Optional[Context] = None, cache: Optional[BakeCache] = None,
+              **overrides: Any) -> Iterator[BatchResult]:
+    """Bake each source with the same settings on one context (arguments as :func:`aogpu.bake`).
 
     While the GPU bakes source ``i``, a worker thread loads and validates source ``i + 1``
     (file parsing and numpy work, no GL). Results come in order. An interrupt
     (``KeyboardInterrupt``) propagates at once; the results yielded before it stand.
     """
+    opts = BakeOptions.resolve(options, **overrides)
     ctx = context or default_context()
     items = list(sources)
     pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="aogpu-load")
@@ -72,7 +77,7 @@ def bake_many(sources: Iterable[MeshSource], resolution: Any = 32, *, context: O
                 continue
             loaded = time.perf_counter() - start
             try:
-                volume = bake(mesh, resolution, context=ctx, **bake_args)
+                volume = bake(mesh, opts, context=ctx, cache=cache)
             except AogpuError as exc:
                 yield BatchResult(source, error=exc, load_seconds=loaded, seconds=time.perf_counter() - start)
                 continue
