@@ -56,10 +56,8 @@ def read_plain_obj(data: bytes) -> Optional[tuple[np.ndarray, np.ndarray]]:
         return None
     if not (_three_per_line(v_chunk, n_v) and _three_per_line(f_chunk, n_f)):
         return None
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", DeprecationWarning)  # np.fromstring(sep=...) is what trimesh uses
-        vertices = np.fromstring(v_chunk.translate(None, b"v"), sep=" ", dtype=np.float64)
-        faces = np.fromstring(f_chunk.translate(None, b"f"), sep=" ", dtype=np.int64)
+    vertices = _fromstring(v_chunk.translate(None, b"v"), np.float64)
+    faces = _fromstring(f_chunk.translate(None, b"f"), np.int64)
     if vertices.size != 3 * n_v or faces.size != 3 * n_f:
         return None
     if faces.min() < 1 or faces.max() > n_v:
@@ -74,6 +72,17 @@ def read_plain_obj(data: bytes) -> Optional[tuple[np.ndarray, np.ndarray]]:
         faces = np.take(remap, faces)
         vertices = vertices[used]
     return vertices, faces
+
+
+def _fromstring(text: bytes, dtype) -> np.ndarray:
+    """``np.fromstring`` (what trimesh uses); what it cannot read to the end gives an empty
+    array, which the caller's count check turns into a fallback to trimesh."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", DeprecationWarning)
+        try:
+            return np.fromstring(text, sep=" ", dtype=dtype)
+        except ValueError:  # numpy 2: "could not be read to its end due to unmatched data"
+            return np.zeros(0, dtype=dtype)
 
 
 def _comments(lines: bytes) -> bool:

@@ -183,6 +183,8 @@ NOT_PLAIN = [
     b"v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 9\n",  # out of range: trimesh's error
     b"v 0 0 0\nv 1 0 0\nv 0 1 0\n",
     b"v nan 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n",
+    b"v 1.2.3 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n",  # not a number, though made of number bytes
+    b"v - 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n",
 ]
 
 
