@@ -19,6 +19,7 @@ import pytest
 import trimesh
 
 import aogpu
+from aogpu.gl.context import MAX_KEPT
 
 from robust_helpers import assert_volume_valid, rss_bytes
 from conftest import REPO, mesh_path
@@ -100,8 +101,12 @@ def bake_many(ctx, n: int, warmup: int) -> dict:
             if i % 50 == 0:
                 assert_volume_valid(vol.data, vol.octants)
             del vol
-            # Every object a bake makes is released when it returns.
-            assert not log.live(), f"bake {i} left {len(log.live())} GL objects alive"
+            # Every object a bake makes is released when it returns, except the upload of a
+            # prepared mesh, which the context keeps for the next bake (at most MAX_KEPT).
+            kept = kept_objects(ctx)
+            live = [o for o in log.live() if id(o) not in kept]
+            assert not live, f"bake {i} left {len(live)} GL objects alive"
+            assert len(ctx._kept) <= MAX_KEPT
             if i + 1 == warmup:
                 rss_after_warmup = rss_bytes()
             if i + 1 >= warmup and (i + 1) % 25 == 0:
@@ -113,9 +118,15 @@ def bake_many(ctx, n: int, warmup: int) -> dict:
         log.restore()
 
 
+def kept_objects(ctx) -> set:
+    """ids of the GL objects the context keeps between bakes (mesh uploads, Context.keep)."""
+    return {id(b) for _, upload in ctx._kept.values() for b in upload.buffers.values()}
+
+
 def check_flat(stats: dict, n: int) -> None:
-    # Every bake made GL objects (upload, coverage, swept, texture, vao, fbo) and released them.
-    assert stats["made"] >= 6 * n
+    # Every bake made GL objects (coverage, swept, texture; the upload unless kept) and
+    # released them.
+    assert stats["made"] >= 4 * n
     # Programs are compiled once per (shader, defines) and then reused.
     assert stats["programs_end"] == stats["programs_warm"]
     # Flat: the mixed bakes average ~0.3 MiB of arrays each, so keeping even a tenth of each
@@ -152,7 +163,9 @@ def test_failed_bake_releases_its_objects(ctx, monkeypatch):
     """A stage that raises half-way still releases what the earlier stages made."""
     bake_module = sys.modules["aogpu.bake"]  # the package attribute aogpu.bake is the function
 
+    # Arrays, not a prepared Mesh: the bake uploads them itself (a Mesh's upload is kept).
     mesh = aogpu.load_mesh(mesh_path("spot"))
+    mesh = (mesh.vertices, mesh.faces)
     aogpu.bake(mesh, 8, context=ctx)  # warm the programs
     log = GLObjectLog(ctx.gl)
 
