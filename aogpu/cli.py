@@ -1,7 +1,9 @@
 """The ``aogpu`` command: bake, export, info, demo, render, bench.
 
 Every failure prints one line on stderr and exits with code 2; outputs are written to a
-temporary file and renamed, so a failure never leaves a partial file.
+temporary file and renamed, so a failure never leaves a partial file. Ctrl-C and SIGTERM
+take the same path (temporaries removed, GL contexts released), print ``aogpu: interrupted``
+and exit with 130 and 143 (:mod:`aogpu.interrupt`).
 """
 
 from __future__ import annotations
@@ -14,6 +16,7 @@ from typing import Optional, Sequence
 import numpy as np
 
 from .errors import AogpuError, GridError, OutputError
+from .interrupt import exit_code, handle_signals, message, test_pause
 
 
 class _OneLineParser(argparse.ArgumentParser):
@@ -73,11 +76,15 @@ def _save_png(image, path: Path) -> None:
 def cmd_bake(args: argparse.Namespace) -> int:
     from .bake import bake
     from .gl.context import Context
+    from .mesh import load_mesh
 
     if args.out is not None:
         _check_volume_output(Path(args.out), args.encoding)
     ctx = Context(args.backend)
-    volume = bake(args.mesh, args.resolution, eps=args.eps, two_sided=args.two_sided,
+    test_pause("load")
+    mesh = load_mesh(args.mesh)
+    test_pause("bake")
+    volume = bake(mesh, args.resolution, eps=args.eps, two_sided=args.two_sided,
                   combine=args.combine, exclude_self=not args.keep_self, context=ctx,
                   memory_budget=args.memory_budget)
     nx, ny, nz = volume.resolution
@@ -431,20 +438,46 @@ def _add_view_command(sub) -> None:
 
 
 def main(argv: Optional[Sequence[str]] = None) -> int:
-    argv = list(sys.argv[1:] if argv is None else argv)
-    if len(argv) >= 2 and argv[0] == "bench" and argv[1] in ("render", "viewer"):
-        return _forward_bench(argv[1], argv[2:])
-    parser = build_parser()
-    args = parser.parse_args(argv)
-    if args.command is None:
-        parser.print_help(sys.stderr)
-        return 2
+    """Run one command; returns its exit code: 0, 2 on an error, 130 / 143 when SIGINT /
+    SIGTERM stopped it (one line on stderr either way)."""
     try:
-        return args.func(args)
-    except AogpuError as exc:
-        message = " ".join(str(exc).split())
-        print(f"aogpu: error: {message}", file=sys.stderr)
-        return 2
+        with handle_signals():
+            try:
+                return _run(argv)
+            except KeyboardInterrupt as exc:  # the cleanup has run; a second signal is ignored
+                return _interrupted(exc)
+    except KeyboardInterrupt as exc:  # came while the handlers were being swapped
+        return _interrupted(exc)
+
+
+def _interrupted(exc: KeyboardInterrupt) -> int:
+    print(message(exc), file=sys.stderr)
+    return exit_code(exc)
+
+
+def _run(argv: Optional[Sequence[str]]) -> int:
+    from .gl.context import owned_contexts
+
+    argv = list(sys.argv[1:] if argv is None else argv)
+    before = set(owned_contexts())
+    try:
+        if len(argv) >= 2 and argv[0] == "bench" and argv[1] in ("render", "viewer"):
+            return _forward_bench(argv[1], argv[2:])
+        parser = build_parser()
+        args = parser.parse_args(argv)
+        if args.command is None:
+            parser.print_help(sys.stderr)
+            return 2
+        try:
+            return args.func(args)
+        except AogpuError as exc:
+            text = " ".join(str(exc).split())
+            print(f"aogpu: error: {text}", file=sys.stderr)
+            return 2
+    finally:
+        for ctx in owned_contexts():  # whatever ended the command, an interruption included
+            if ctx not in before:
+                ctx.release()
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -37,3 +37,17 @@ class SceneError(AogpuError):
 
 class GPUError(AogpuError):
     """The GL driver reported an error while a stage ran (its output can't be trusted)."""
+
+
+class Interrupted(KeyboardInterrupt):
+    """SIGINT or SIGTERM stopped the work (the CLI exits with 128 + ``signum``).
+
+    A ``KeyboardInterrupt``, not an :class:`AogpuError`: ``except Exception`` and ``except
+    AogpuError`` let it through, so every ``finally`` and context manager on the way runs.
+    ``not_done`` names the inputs a batch did not finish (the CLI's message lists them).
+    """
+
+    def __init__(self, signum: int, not_done: tuple[str, ...] = ()) -> None:
+        super().__init__(signum)
+        self.signum = int(signum)
+        self.not_done = tuple(not_done)

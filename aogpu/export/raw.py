@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..atomic import atomic_path
+from ..atomic import atomic_paths
 from ..errors import OutputError, VolumeFileError
 from .metadata import ENCODINGS, encode_data, parse_metadata, volume_from, volume_metadata
 
@@ -40,12 +40,12 @@ def write(volume, path: os.PathLike | str, encoding: str = "rgba16f") -> Path:
     meta["byte_length"] = len(blob)
     meta["sha256"] = hashlib.sha256(blob).hexdigest()
     text = json.dumps(meta, indent=1, sort_keys=True, allow_nan=False)
-    # Both temporaries are complete before either is renamed; the sidecar lands last, so a
-    # reader never finds a sidecar whose raw file is missing or stale.
-    with atomic_path(sidecar_path(path), suffix=".json") as tmp_json:
-        with atomic_path(path, suffix=".raw") as tmp_raw:
-            tmp_raw.write_bytes(blob)
-            tmp_json.write_text(text, encoding="utf-8")
+    # Both temporaries are complete before either is renamed, the two renames are one step a
+    # signal cannot split, and the sidecar lands last: a reader never finds a sidecar whose
+    # raw file is missing or stale.
+    with atomic_paths((path, ".raw"), (sidecar_path(path), ".json")) as (tmp_raw, tmp_json):
+        tmp_raw.write_bytes(blob)
+        tmp_json.write_text(text, encoding="utf-8")
     return path
 
 

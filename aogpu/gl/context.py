@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import os
 import time
+import weakref
 from typing import Any, Mapping, Optional
 
 import moderngl
@@ -70,6 +71,7 @@ class Context:
                 + "; ".join(failures)
             )
         self.creation_seconds = time.perf_counter() - start
+        _owned.add(self)
         self.make_current()
         self._default_fbo: Any = None
         self._programs: dict[tuple, Any] = {}
@@ -219,11 +221,19 @@ class Context:
 
 
 _default: Optional[Context] = None
+# Contexts made by Context() (not wrap()), so the CLI can release the ones its command made
+# however it ends, Ctrl-C and SIGTERM included.
+_owned: "weakref.WeakSet[Context]" = weakref.WeakSet()
+
+
+def owned_contexts() -> list[Context]:
+    """The contexts made by ``Context()`` in this process that are alive and not released."""
+    return [c for c in list(_owned) if not c.released]
 
 
 def default_context() -> Context:
     """The process-wide context that ``aogpu.bake`` uses when none is given."""
     global _default
-    if _default is None:
+    if _default is None or _default.released:
         _default = Context()
     return _default
