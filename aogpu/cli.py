@@ -10,13 +10,14 @@ from __future__ import annotations
 
 import argparse
 import sys
+from contextlib import contextmanager
 from pathlib import Path
-from typing import Optional, Sequence
+from typing import Iterator, Optional, Sequence
 
 import numpy as np
 
 from .errors import AogpuError, GridError, OutputError
-from .interrupt import exit_code, handle_signals, message, test_pause
+from .interrupt import exit_code, handle_signals, stderr_line, test_pause
 from .options import BakeOptions
 
 
@@ -406,13 +407,31 @@ def _add_view_command(sub) -> None:
     p.set_defaults(func=cmd_view)
 
 
+def _run(argv: Optional[Sequence[str]] = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if len(argv) >= 2 and argv[0] == "bench" and argv[1] in ("render", "viewer"):
+        return _forward_bench(argv[1], argv[2:])
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if args.command is None:
+        parser.print_help(sys.stderr)
+        return 2
+    try:
+        return args.func(args)
+    except AogpuError as exc:
+        message = " ".join(str(exc).split())
+        print(f"aogpu: error: {message}", file=sys.stderr)
+        return 2
+
+
 def main(argv: Optional[Sequence[str]] = None) -> int:
     """Run one command; returns its exit code: 0, 2 on an error, 130 / 143 when SIGINT /
     SIGTERM stopped it (one line on stderr either way)."""
     try:
         with handle_signals():
             try:
-                return _run(argv)
+                with _releasing_contexts():
+                    return _run(argv)
             except KeyboardInterrupt as exc:  # the cleanup has run; a second signal is ignored
                 return _interrupted(exc)
     except KeyboardInterrupt as exc:  # came while the handlers were being swapped
@@ -420,31 +439,20 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
 
 
 def _interrupted(exc: KeyboardInterrupt) -> int:
-    print(message(exc), file=sys.stderr)
+    print(stderr_line(exc), file=sys.stderr)
     return exit_code(exc)
 
 
-def _run(argv: Optional[Sequence[str]]) -> int:
+@contextmanager
+def _releasing_contexts() -> Iterator[None]:
+    """Release the GL contexts the command made, however it ends (an interruption included)."""
     from .gl.context import owned_contexts
 
-    argv = list(sys.argv[1:] if argv is None else argv)
     before = set(owned_contexts())
     try:
-        if len(argv) >= 2 and argv[0] == "bench" and argv[1] in ("render", "viewer"):
-            return _forward_bench(argv[1], argv[2:])
-        parser = build_parser()
-        args = parser.parse_args(argv)
-        if args.command is None:
-            parser.print_help(sys.stderr)
-            return 2
-        try:
-            return args.func(args)
-        except AogpuError as exc:
-            text = " ".join(str(exc).split())
-            print(f"aogpu: error: {text}", file=sys.stderr)
-            return 2
+        yield
     finally:
-        for ctx in owned_contexts():  # whatever ended the command, an interruption included
+        for ctx in owned_contexts():
             if ctx not in before:
                 ctx.release()
 

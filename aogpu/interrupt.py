@@ -124,7 +124,7 @@ def exit_code(exc: KeyboardInterrupt) -> int:
     return 128 + int(getattr(exc, "signum", signal.SIGINT))
 
 
-def message(exc: KeyboardInterrupt) -> str:
+def stderr_line(exc: KeyboardInterrupt) -> str:
     """The CLI's one stderr line for an interruption."""
     not_done = getattr(exc, "not_done", ())
     return "aogpu: interrupted" + (f"; not done: {', '.join(not_done)}" if not_done else "")

@@ -23,7 +23,7 @@ from aogpu.atomic import STALE_SECONDS, atomic_path, remove_stale
 from aogpu.cli import main
 from aogpu.export import write
 from aogpu.errors import Interrupted
-from aogpu.interrupt import deferred, exit_code, handle_signals, interrupted, message
+from aogpu.interrupt import deferred, exit_code, handle_signals, interrupted, stderr_line
 from conftest import mesh_path
 
 pytestmark = pytest.mark.skipif(not hasattr(signal, "SIGKILL"), reason="POSIX signals")
@@ -167,7 +167,7 @@ def test_interrupted_atomic_write_removes_its_temporary(tmp_path):
 
 def test_batch_names_what_it_did_not_do():
     exc = interrupted(Interrupted(signal.SIGTERM), ["b.obj", "c.obj"])
-    assert message(exc) == "aogpu: interrupted; not done: b.obj, c.obj" and exit_code(exc) == 143
+    assert stderr_line(exc) == "aogpu: interrupted; not done: b.obj, c.obj" and exit_code(exc) == 143
     plain = interrupted(KeyboardInterrupt(), ["c.obj"])
     assert exit_code(plain) == 130 and plain.not_done == ("c.obj",)
 
