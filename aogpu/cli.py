@@ -1,19 +1,23 @@
 """The ``aogpu`` command: bake, export, info, demo, render, bench.
 
 Every failure prints one line on stderr and exits with code 2; outputs are written to a
-temporary file and renamed, so a failure never leaves a partial file.
+temporary file and renamed, so a failure never leaves a partial file. Ctrl-C and SIGTERM
+take the same path (temporaries removed, GL contexts released), print ``aogpu: interrupted``
+and exit with 130 and 143 (:mod:`aogpu.interrupt`).
 """
 
 from __future__ import annotations
 
 import argparse
 import sys
+from contextlib import contextmanager
 from pathlib import Path
-from typing import Optional, Sequence
+from typing import Iterator, Optional, Sequence
 
 import numpy as np
 
 from .errors import AogpuError, GridError, OutputError
+from .interrupt import exit_code, handle_signals, stderr_line, test_pause
 from .options import BakeOptions
 
 
@@ -54,11 +58,15 @@ def _save_png(image, path: Path) -> None:
 def cmd_bake(args: argparse.Namespace) -> int:
     from .bake import bake
     from .gl.context import Context
+    from .mesh import load_mesh
 
     if args.out is not None:
         _check_volume_output(Path(args.out), args.encoding)
     ctx = Context(args.backend)
-    volume = bake(args.mesh, BakeOptions.from_args(args), context=ctx)
+    test_pause("load")
+    mesh = load_mesh(args.mesh)
+    test_pause("bake")
+    volume = bake(mesh, BakeOptions.from_args(args), context=ctx)
     nx, ny, nz = volume.resolution
     dropped = volume.settings["dropped_faces"]
     line = (f"{Path(args.mesh).name}: {volume.settings['faces']} faces"
@@ -399,7 +407,7 @@ def _add_view_command(sub) -> None:
     p.set_defaults(func=cmd_view)
 
 
-def main(argv: Optional[Sequence[str]] = None) -> int:
+def _run(argv: Optional[Sequence[str]] = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     if len(argv) >= 2 and argv[0] == "bench" and argv[1] in ("render", "viewer"):
         return _forward_bench(argv[1], argv[2:])
@@ -414,6 +422,39 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         message = " ".join(str(exc).split())
         print(f"aogpu: error: {message}", file=sys.stderr)
         return 2
+
+
+def main(argv: Optional[Sequence[str]] = None) -> int:
+    """Run one command; returns its exit code: 0, 2 on an error, 130 / 143 when SIGINT /
+    SIGTERM stopped it (one line on stderr either way)."""
+    try:
+        with handle_signals():
+            try:
+                with _releasing_contexts():
+                    return _run(argv)
+            except KeyboardInterrupt as exc:  # the cleanup has run; a second signal is ignored
+                return _interrupted(exc)
+    except KeyboardInterrupt as exc:  # came while the handlers were being swapped
+        return _interrupted(exc)
+
+
+def _interrupted(exc: KeyboardInterrupt) -> int:
+    print(stderr_line(exc), file=sys.stderr)
+    return exit_code(exc)
+
+
+@contextmanager
+def _releasing_contexts() -> Iterator[None]:
+    """Release the GL contexts the command made, however it ends (an interruption included)."""
+    from .gl.context import owned_contexts
+
+    before = set(owned_contexts())
+    try:
+        yield
+    finally:
+        for ctx in owned_contexts():
+            if ctx not in before:
+                ctx.release()
 
 
 if __name__ == "__main__":  # pragma: no cover
