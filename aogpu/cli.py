@@ -1,7 +1,9 @@
 """The ``aogpu`` command: bake, export, info, demo, render, bench.
 
 Every failure prints one line on stderr and exits with code 2; outputs are written to a
-temporary file and renamed, so a failure never leaves a partial file.
+temporary file and renamed, so a failure never leaves a partial file. Ctrl-C and SIGTERM
+take the same path (temporaries removed, GL contexts released), print ``aogpu: interrupted``
+and exit with 130 and 143 (:mod:`aogpu.interrupt`).
 """
 
 from __future__ import annotations
@@ -11,12 +13,14 @@ import glob
 import os
 import sys
 import time
+from contextlib import contextmanager
 from pathlib import Path
-from typing import Optional, Sequence
+from typing import Iterator, Optional, Sequence
 
 import numpy as np
 
 from .errors import AogpuError, GridError, OutputError
+from .interrupt import exit_code, handle_signals, stderr_line, test_pause
 from .options import BakeOptions
 
 
@@ -60,13 +64,22 @@ def cmd_bake(args: argparse.Namespace) -> int:
         return _bake_batch(args)
     from .bake import bake
     from .gl.context import Context
+    from .mesh import load_mesh
 
     mesh = args.mesh[0]
     if args.out is not None:
         _check_volume_output(Path(args.out), args.encoding)
     ctx = Context(args.backend)
+    start = time.perf_counter()
+    test_pause("load")
+    mesh = load_mesh(mesh)
+    loaded = time.perf_counter() - start
+    test_pause("bake")
     volume = bake(mesh, BakeOptions.from_args(args), context=ctx)
-    line = _bake_line(Path(mesh).name, volume) + f" | {ctx.renderer}"
+    # The command's bake is the load too: fold it into prepare and the wall-clock total.
+    volume.timings["prepare"] += loaded
+    volume.timings["total"] = time.perf_counter() - start
+    line = _bake_line(Path(args.mesh[0]).name, volume) + f" | {ctx.renderer}"
     if args.out is not None:
         from .export import write
 
@@ -504,7 +517,7 @@ def _add_view_command(sub) -> None:
     p.set_defaults(func=cmd_view)
 
 
-def main(argv: Optional[Sequence[str]] = None) -> int:
+def _run(argv: Optional[Sequence[str]] = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     if len(argv) >= 2 and argv[0] == "bench" and argv[1] in ("render", "viewer"):
         return _forward_bench(argv[1], argv[2:])
@@ -518,6 +531,39 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     except AogpuError as exc:
         _print_error(str(exc))
         return 2
+
+
+def main(argv: Optional[Sequence[str]] = None) -> int:
+    """Run one command; returns its exit code: 0, 2 on an error, 130 / 143 when SIGINT /
+    SIGTERM stopped it (one line on stderr either way)."""
+    try:
+        with handle_signals():
+            try:
+                with _releasing_contexts():
+                    return _run(argv)
+            except KeyboardInterrupt as exc:  # the cleanup has run; a second signal is ignored
+                return _interrupted(exc)
+    except KeyboardInterrupt as exc:  # came while the handlers were being swapped
+        return _interrupted(exc)
+
+
+def _interrupted(exc: KeyboardInterrupt) -> int:
+    print(stderr_line(exc), file=sys.stderr)
+    return exit_code(exc)
+
+
+@contextmanager
+def _releasing_contexts() -> Iterator[None]:
+    """Release the GL contexts the command made, however it ends (an interruption included)."""
+    from .gl.context import owned_contexts
+
+    before = set(owned_contexts())
+    try:
+        yield
+    finally:
+        for ctx in owned_contexts():
+            if ctx not in before:
+                ctx.release()
 
 
 if __name__ == "__main__":  # pragma: no cover

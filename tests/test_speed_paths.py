@@ -282,9 +282,10 @@ def test_batch_interrupt_keeps_finished_outputs_and_names_the_rest(tmp_path, cap
 
     monkeypatch.setattr(batch, "bake", bake_then_interrupt)
     out = tmp_path / "out"
-    with pytest.raises(KeyboardInterrupt):
-        main(["bake", str(mesh_path("teapot")), str(mesh_path("fandisk")), str(mesh_path("spot")), "-r", "8",
-              "-o", f"{out}/"])
+    rc = main(["bake", str(mesh_path("teapot")), str(mesh_path("fandisk")), str(mesh_path("spot")), "-r", "8",
+               "-o", f"{out}/"])
+    assert rc == 130  # the interrupt reached main's handler (aogpu.interrupt), as for one bake
     assert [p.name for p in out.iterdir()] == ["teapot.npz"]
-    err = capsys.readouterr().err
-    assert "interrupted after 1 of 3" in err and "fandisk.obj" in err and "spot.obj" in err
+    err = capsys.readouterr().err.strip().splitlines()
+    assert "interrupted after 1 of 3" in err[0] and "fandisk.obj" in err[0] and "spot.obj" in err[0]
+    assert err[-1].startswith("aogpu: interrupted")
