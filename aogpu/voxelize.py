@@ -47,6 +47,10 @@ class MeshUpload:
     buffers: dict[str, moderngl.Buffer]
     n_pairs: int = 0
 
+    @property
+    def nbytes(self) -> int:
+        return sum(b.size for b in self.buffers.values())
+
     def release(self) -> None:
         for b in self.buffers.values():
             b.release()

@@ -59,7 +59,9 @@ def test_kept_upload_matches_a_fresh_one_at_each_grid(ctx):
             _same(fresh[r], aogpu.bake(mesh, r, context=ctx, voxelize_method=method))
 
 
-def test_kept_uploads_die_with_their_mesh():
+def test_kept_uploads_die_with_their_mesh(monkeypatch):
+    import aogpu.gl.context as context_module
+
     with aogpu.Context() as c:
         meshes = [aogpu.load_mesh(trimesh.creation.icosphere(subdivisions=1, radius=1 + i)) for i in range(3)]
         for m in meshes:
@@ -73,6 +75,10 @@ def test_kept_uploads_die_with_their_mesh():
         for m in alive:  # never more than MAX_KEPT, the oldest go first
             aogpu.bake(m, 8, context=c)
         assert [ref() for ref, _ in c._kept.values()] == alive[-MAX_KEPT:]
+        assert all(upload.nbytes == 12 * (64 + 4) + 4 for _, upload in c._kept.values())  # a box: 12 triangles
+        monkeypatch.setattr(context_module, "MAX_KEPT_BYTES", 2 * (12 * 68 + 4))
+        aogpu.bake(alive[0], 8, context=c)  # over the byte cap: the oldest go
+        assert [ref() for ref, _ in c._kept.values()] == [alive[-1], alive[0]]
     assert not c._kept
 
 

@@ -15,8 +15,10 @@ from .shaders import build_source
 
 REQUIRED_GL = 430
 
-#: Resources :meth:`Context.keep` holds at most (a mesh upload is ~64 bytes per triangle).
+#: Resources :meth:`Context.keep` holds at most (a mesh upload is ~68 bytes per triangle),
+#: and the bytes they may hold together (the newest is kept even when alone above it).
 MAX_KEPT = 4
+MAX_KEPT_BYTES = 256 * 2**20
 BACKENDS = ("egl", "osmesa")
 _PACKAGES = {
     "egl": "libegl1 and libegl-mesa0 (Mesa) or the NVIDIA driver's EGL",
@@ -200,8 +202,9 @@ class Context:
         """The resource ``make()`` built for ``owner`` and ``key``, built once and kept.
 
         It stays on this context while ``owner`` (any object that takes weak references,
-        e.g. a prepared :class:`aogpu.Mesh`) lives, until :data:`MAX_KEPT` newer ones push it
-        out, or until :meth:`release`. The resource needs a ``release()``; callers must not
+        e.g. a prepared :class:`aogpu.Mesh`) lives, until newer ones push it out
+        (:data:`MAX_KEPT`, :data:`MAX_KEPT_BYTES` by the resources' ``nbytes``), or until
+        :meth:`release`. The resource needs a ``release()``; callers must not
         release it themselves.
         """
         self.make_current()
@@ -216,9 +219,12 @@ class Context:
         self._kept[full_key] = (weakref.ref(owner), resource)
         for k in [k for k, (ref, _) in self._kept.items() if ref() is None]:
             self._kept.pop(k)[1].release()
-        while len(self._kept) > MAX_KEPT:
+        while len(self._kept) > MAX_KEPT or (len(self._kept) > 1 and self._kept_bytes() > MAX_KEPT_BYTES):
             self._kept.popitem(last=False)[1][1].release()
         return resource
+
+    def _kept_bytes(self) -> int:
+        return sum(getattr(resource, "nbytes", 0) for _, resource in self._kept.values())
 
     def _compile(self, name: str, make):
         start = time.perf_counter()
