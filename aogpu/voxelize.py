@@ -37,6 +37,10 @@ from .mesh import Mesh
 #: Farthest a vertex may lie from the grid, in cells: float32's integers are exact to 2^24.
 MAX_GRID_COORDINATE = float(2**24)
 
+#: Up to this many (triangle, column) pairs the columns voxeliser gets a per-pair triangle
+#: index (4 bytes a pair, 64 MiB at most) instead of a binary search per invocation.
+MAX_INDEXED_PAIRS = 2**24
+
 
 @dataclass
 class MeshUpload:
@@ -197,10 +201,13 @@ def upload(ctx: Context, grid: Grid, mesh: Mesh, method: str = "raster") -> Mesh
     packed[:, 1, 3] = first[:, 0]
     packed[:, 2, 3] = first[:, 1]
     packed[:, 3, 3] = count[:, 0]
-    return MeshUpload(method, len(mesh.faces), {
+    buffers = {
         "triangles": gl.buffer(packed.tobytes()),
         "pair_start": gl.buffer(start.astype(np.uint32).tobytes()),
-    }, n_pairs=int(start[-1]))
+    }
+    if 0 < start[-1] <= MAX_INDEXED_PAIRS:
+        buffers["pair_triangle"] = gl.buffer(np.repeat(np.arange(len(tri), dtype=np.uint32), per_tri).tobytes())
+    return MeshUpload(method, len(mesh.faces), buffers, n_pairs=int(start[-1]))
 
 
 def voxelize(ctx: Context, grid: Grid, mesh_gpu: MeshUpload, two_sided: bool = False,
@@ -252,12 +259,16 @@ _MAX_GROUPS_X = 65535
 def _voxelize_columns(ctx: Context, grid: Grid, mesh_gpu: MeshUpload, defines: dict) -> None:
     if mesh_gpu.n_pairs == 0:
         return
-    shader = ctx.compute("bake/voxelize_columns.comp", defines)
+    indexed = "pair_triangle" in mesh_gpu.buffers
+    shader = ctx.compute("bake/voxelize_columns.comp", {**defines, "AO_PAIR_TRIANGLE": int(indexed)})
     shader["u_res"].value = grid.resolution
     shader["u_pairs"].value = mesh_gpu.n_pairs
-    shader["u_triangles"].value = mesh_gpu.n_faces
     mesh_gpu.buffers["triangles"].bind_to_storage_buffer(2)
     mesh_gpu.buffers["pair_start"].bind_to_storage_buffer(3)
+    if indexed:
+        mesh_gpu.buffers["pair_triangle"].bind_to_storage_buffer(4)
+    else:
+        shader["u_triangles"].value = mesh_gpu.n_faces
     groups = (mesh_gpu.n_pairs + 63) // 64
     gx = min(groups, _MAX_GROUPS_X)
     shader.run(gx, (groups + gx - 1) // gx, 1)

@@ -59,6 +59,21 @@ def test_kept_upload_matches_a_fresh_one_at_each_grid(ctx):
             _same(fresh[r], aogpu.bake(mesh, r, context=ctx, voxelize_method=method))
 
 
+@pytest.mark.parametrize("name", ["stanford-bunny", "teapot"])
+def test_pair_index_and_binary_search_voxelise_alike(ctx, monkeypatch, name):
+    import aogpu.voxelize as vox
+
+    mesh = aogpu.load_mesh(mesh_path(name))
+    arrays = (mesh.vertices, mesh.faces)
+    for res in (8, (24, 40, 16)):
+        indexed = aogpu.bake(arrays, res, context=ctx, keep_octants=True)
+        with monkeypatch.context() as m:
+            m.setattr(vox, "MAX_INDEXED_PAIRS", 0)  # every pair searches its triangle
+            searched = aogpu.bake(arrays, res, context=ctx, keep_octants=True)
+        _same(indexed, searched)
+        assert np.array_equal(indexed.octants, searched.octants)
+
+
 def test_kept_uploads_die_with_their_mesh(monkeypatch):
     import aogpu.gl.context as context_module
 
@@ -75,8 +90,8 @@ def test_kept_uploads_die_with_their_mesh(monkeypatch):
         for m in alive:  # never more than MAX_KEPT, the oldest go first
             aogpu.bake(m, 8, context=c)
         assert [ref() for ref, _ in c._kept.values()] == alive[-MAX_KEPT:]
-        assert all(upload.nbytes == 12 * (64 + 4) + 4 for _, upload in c._kept.values())  # a box: 12 triangles
-        monkeypatch.setattr(context_module, "MAX_KEPT_BYTES", 2 * (12 * 68 + 4))
+        assert all(upload.nbytes == 12 * (64 + 4) + 4 + 4 * upload.n_pairs for _, upload in c._kept.values())  # a box
+        monkeypatch.setattr(context_module, "MAX_KEPT_BYTES", 2 * next(iter(c._kept.values()))[1].nbytes)
         aogpu.bake(alive[0], 8, context=c)  # over the byte cap: the oldest go
         assert [ref() for ref, _ in c._kept.values()] == [alive[-1], alive[0]]
     assert not c._kept
