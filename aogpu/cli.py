@@ -115,13 +115,13 @@ def _bake_batch(args: argparse.Namespace) -> int:
     from .gl.context import Context
 
     start = time.perf_counter()
+    options = BakeOptions.from_args(args)  # refuse bad settings before anything is made
     files, missing = expand_inputs(args.mesh)
     out_dir = Path(args.out) if args.out is not None else None
     suffix = "." + args.format
     if out_dir is not None:
         if out_dir.exists() and not out_dir.is_dir():
             raise OutputError(f"a batch bake writes one file per mesh into a folder; {out_dir} is a file")
-        out_dir.mkdir(parents=True, exist_ok=True)
         allowed = FORMATS[suffix][0]
         if args.encoding is not None and args.encoding not in allowed:
             raise OutputError(f"{suffix} files hold {' or '.join(allowed)}, not --encoding {args.encoding}")
@@ -132,6 +132,10 @@ def _bake_batch(args: argparse.Namespace) -> int:
                 raise OutputError(f"{targets[target]} and {f} would both write {target}; bake them into "
                                   "separate folders")
             targets[target] = f
+        try:
+            out_dir.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise OutputError(f"cannot make the output folder {out_dir}: {exc.strerror or exc}") from None
     failed = [text for text, _ in missing]
     for text, exc in missing:
         _print_error(f"{text}: {exc}")
@@ -139,7 +143,7 @@ def _bake_batch(args: argparse.Namespace) -> int:
     done: list[Path] = []
     bar = tqdm(total=len(files), unit="mesh", desc="aogpu bake", leave=False, disable=None, file=sys.stderr)
     try:
-        for result in bake_many(files, BakeOptions.from_args(args), context=ctx):
+        for result in bake_many(files, options, context=ctx):
             path = result.source
             if result.ok and out_dir is not None:
                 try:

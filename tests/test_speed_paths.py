@@ -281,12 +281,21 @@ def test_batch_cli(tmp_path, capsys):
     assert np.array_equal(a.data, b.data) and a.settings == b.settings
 
 
+def test_batch_cli_refuses_bad_settings_before_making_anything(tmp_path, capsys):
+    out = tmp_path / "out"
+    rc = main(["bake", str(mesh_path("teapot")), str(mesh_path("spot")), "--combine", "nope", "-o", f"{out}/"])
+    assert rc == 2 and "unknown combine" in capsys.readouterr().err and not out.exists()
+    rc = main(["bake", str(mesh_path("teapot")), str(mesh_path("spot")), "--format", "npz", "--encoding", "rgba8",
+               "-o", f"{out}/"])
+    assert rc == 2 and "rgba8" in capsys.readouterr().err and not out.exists()
+
+
 def test_batch_cli_refuses_two_inputs_writing_one_file(tmp_path, capsys):
     (tmp_path / "a").mkdir()
     (tmp_path / "a" / "teapot.obj").write_bytes(mesh_path("teapot").read_bytes())
     rc = main(["bake", str(tmp_path / "a" / "teapot.obj"), str(mesh_path("teapot")), "-o", str(tmp_path / "o") + "/"])
     assert rc == 2 and "would both write" in capsys.readouterr().err
-    assert not any((tmp_path / "o").iterdir())
+    assert not (tmp_path / "o").exists()
 
 
 def test_batch_interrupt_keeps_finished_outputs_and_names_the_rest(tmp_path, capsys, monkeypatch):
