@@ -16,20 +16,22 @@ def run(*args):
 def test_bench_speed_quick(tmp_path):
     out = tmp_path / "speed.md"
     r = run("bench", "speed", mesh_path("spot"), mesh_path("plant2"), "--quick", "--no-progress", "-n", "1",
-            "-o", out, "-r", "8", "16")
+            "-o", out, "-r", "8", "16", "--processes", "1")
     assert r.returncode == 0, r.stderr
     text = out.read_text()
     assert text.strip() == r.stdout.strip()
     for heading in ("GL_RENDERER:", "### Stages", "### Sweep layouts", "native C", "### Voxelisation methods",
-                    "### Skips", "cold start (no Mesa shader cache)"):
+                    "### Skips", "cold start (no Mesa shader cache)", "### Wall time of aogpu.bake",
+                    "| prepared Mesh |", "### Whole processes", "batch: `aogpu bake` of the 2 meshes"):
         assert heading in text, heading
     assert "| plant2 | 3496 | 16³ |" in text
 
 
 def test_bench_stages(tmp_path):
-    r = run("bench", "stages", mesh_path("spot"), "-r", "8", "-n", "2")
+    r = run("bench", "stages", mesh_path("spot"), "-r", "8", "-n", "2", "--processes", "1")
     assert r.returncode == 0, r.stderr
     assert "| spot | 5856 | 8³ |" in r.stdout and "first compilation" in r.stdout
+    assert "| prepare |" in r.stdout and "| prepared Mesh |" in r.stdout and "`aogpu bake spot.obj -r 8" in r.stdout
 
 
 def test_bench_speed_missing_mesh_is_one_line(tmp_path):

@@ -200,5 +200,6 @@ def main(meshes: Sequence[Path], resolutions: Sequence[int], repeats: int, backe
             f"wall time of aogpu.bake(X, {list(resolutions)[0]}) by input, ms (median of {repeats})", "",
             format_wall_table(walls)]
     if processes > 0:
-        out += ["", f"whole processes, median of {processes}", "", format_process_table(process_table(meshes, 32, processes))]
+        out += ["", f"whole processes, median of {processes}", "",
+                format_process_table(process_table(meshes, list(resolutions)[0], processes))]
     return "\n".join(out)
