@@ -8,10 +8,8 @@ chain. Defines are injected right after the ``#version`` line.
 
 from __future__ import annotations
 
-import importlib.util
 import re
 from functools import lru_cache
-from importlib import resources
 from pathlib import Path
 from typing import Callable, Mapping, Optional
 
@@ -37,6 +35,11 @@ def shader_root() -> Path:
 
 
 def _packaged_roots() -> list[Path]:
+    # Imported here: importlib.resources costs ~10 ms at start-up (it pulls in inspect and
+    # tempfile), and only an installed wheel, not a checkout, needs it.
+    import importlib.util
+    from importlib import resources
+
     # `aogpu.shaders` is a namespace package (the tree holds no Python), so ask for its
     # search locations rather than a single resources path.
     try:
