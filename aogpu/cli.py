@@ -120,8 +120,9 @@ def _bake_batch(args: argparse.Namespace) -> int:
     out_dir = Path(args.out) if args.out is not None else None
     suffix = "." + args.format
     if out_dir is not None:
-        if out_dir.exists() and not out_dir.is_dir():
-            raise OutputError(f"a batch bake writes one file per mesh into a folder; {out_dir} is a file")
+        if (out_dir.exists() and not out_dir.is_dir()) or (not out_dir.exists() and out_dir.suffix.lower() in FORMATS):
+            raise OutputError(f"a batch bake writes one file per mesh into a folder; {out_dir} names a file "
+                              "(give -o OUTDIR/)")
         allowed = FORMATS[suffix][0]
         if args.encoding is not None and args.encoding not in allowed:
             raise OutputError(f"{suffix} files hold {' or '.join(allowed)}, not --encoding {args.encoding}")

@@ -288,6 +288,8 @@ def test_batch_cli_refuses_bad_settings_before_making_anything(tmp_path, capsys)
     rc = main(["bake", str(mesh_path("teapot")), str(mesh_path("spot")), "--format", "npz", "--encoding", "rgba8",
                "-o", f"{out}/"])
     assert rc == 2 and "rgba8" in capsys.readouterr().err and not out.exists()
+    rc = main(["bake", str(tmp_path), "-o", str(tmp_path / "v.npz")])  # a folder of meshes into one file
+    assert rc == 2 and "give -o OUTDIR/" in capsys.readouterr().err and not (tmp_path / "v.npz").exists()
 
 
 def test_batch_cli_refuses_two_inputs_writing_one_file(tmp_path, capsys):
