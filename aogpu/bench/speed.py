@@ -153,7 +153,10 @@ def run(meshes: Sequence[Path], resolutions: Sequence[int], repeats: int, scalin
                 stats = [Stat.of([r[s] for r in runs]) for s in STAGES + ("total",)]
                 rows.append([mesh.name, len(mesh.faces), f"{res}³"] + [f"{s.median:.2f}" for s in stats[:-1]]
                             + [str(stats[-1])])
-                per_mesh_totals.setdefault(mesh.name, []).append(stats[-1].median)
+                # The fit below is of the bake's own work: the stages after prepare (the file
+                # load is the same at every resolution and would flatten the exponent).
+                work = Stat.of([sum(r[s] for s in STAGES if s != "prepare") for r in runs])
+                per_mesh_totals.setdefault(mesh.name, []).append(work.median)
                 bar.update(2)
         v = bake(loaded[0], resolutions[0], context=ctx)
         out += [f"### Stages (voxelize: {v.settings['voxelize_method']}, sweep: {v.settings['sweep_method']})", "",
@@ -219,7 +222,8 @@ def run(meshes: Sequence[Path], resolutions: Sequence[int], repeats: int, scalin
         # 4. Scaling: exponent of the total time against cells and against triangles.
         rows = [[name, f"{_slope([r ** 3 for r in resolutions], totals):.2f}"]
                 for name, totals in per_mesh_totals.items() if len(totals) > 1]
-        out += ["### Exponent of total time against cell count (fit over the resolutions above)", "",
+        out += ["### Exponent of the bake's time (stages after prepare) against cell count "
+                "(fit over the resolutions above)", "",
                 _table(["mesh", "exponent"], rows), ""]
         if scaling_mesh is not None:
             base = load_mesh(scaling_mesh)
@@ -227,7 +231,7 @@ def run(meshes: Sequence[Path], resolutions: Sequence[int], repeats: int, scalin
             for k in range(subdivisions + 1):
                 m = subdivided(base, k)
                 runs = [bake((m.vertices, m.faces), 32, context=ctx).timings for _ in range(max(3, repeats // 4) + 1)][1:]
-                s = Stat.of([r["total"] for r in runs])
+                s = Stat.of([sum(r[st] for st in STAGES if st != "prepare") for r in runs])  # as the fit above
                 faces.append(len(m.faces))
                 totals.append(s.median)
                 rows.append([len(m.faces), str(s), f"{statistics.median(r['upload'] for r in runs) * 1e3:.2f}",
