@@ -239,7 +239,7 @@ def run(meshes: Sequence[Path], resolutions: Sequence[int], repeats: int, scalin
                 bar.update(1)
             exponent = f"; exponent {_slope(faces, totals):.2f}" if len(faces) > 1 else ""
             out += [f"### Triangle scaling at 32³ ({base.name} split 4:1 repeatedly){exponent}", "",
-                    _table(["faces", "total", "upload", "voxelize"], rows), ""]
+                    _table(["faces", "stages after prepare", "upload", "voxelize"], rows), ""]
 
         # 5. Skips on scenes that have the opportunity, and the cost where they don't.
         rows = []
