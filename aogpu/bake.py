@@ -8,7 +8,7 @@ from typing import Any, Iterator, Optional, Sequence, Union
 
 import numpy as np
 
-from .encode import encode, read_volume
+from .encode import encode_to_buffer, read_volume
 from .gl.context import Context, default_context
 from .grid import N_OCTANTS, Grid, Resolution
 from .cache import BakeCache
@@ -154,7 +154,7 @@ def _run_stages(ctx: Context, grid: Grid, m: Mesh, methods: tuple[str, str], opt
                           exclude_self=opts.exclude_self)
             resources.append(swept)
         with _stage(ctx, timings, "encode"):
-            texture = encode(ctx, grid, swept)
+            texture = encode_to_buffer(ctx, grid, swept)  # read back only: no 3D texture needed
             resources.append(texture)
         with _stage(ctx, timings, "readback"):
             data = read_volume(grid, texture)

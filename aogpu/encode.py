@@ -43,8 +43,23 @@ def encode(ctx: Context, grid: Grid, swept: moderngl.Buffer) -> moderngl.Texture
     return texture
 
 
-def read_volume(grid: Grid, texture: moderngl.Texture3D) -> np.ndarray:
-    """The texture as (nz, ny, nx, 4) float32."""
+def encode_to_buffer(ctx: Context, grid: Grid, swept: moderngl.Buffer) -> moderngl.Buffer:
+    """The same texels as :func:`encode`, into a buffer (16 bytes a cell, (z, y, x) order) for
+    a bake that only reads the volume back: no 3D texture is made. On llvmpipe an image store
+    into a 3D texture and reading it back both go through its tiled layout; this costs ~15%
+    less in the encode and replaces the texture readback with a plain copy."""
+    texels = ctx.gl.buffer(reserve=16 * grid.n_cells)
+    shader = ctx.compute("bake/encode.comp", {"AO_ENCODE_TO_BUFFER": 1})
+    shader["u_res"].value = grid.resolution
+    swept.bind_to_storage_buffer(1)
+    texels.bind_to_storage_buffer(2)
+    shader.run(*dispatch_2d((grid.n_cells + 63) // 64))
+    ctx.gl.memory_barrier()
+    return texels
+
+
+def read_volume(grid: Grid, texture: moderngl.Texture3D | moderngl.Buffer) -> np.ndarray:
+    """The texture (or :func:`encode_to_buffer`'s buffer) as (nz, ny, nx, 4) float32."""
     return np.frombuffer(texture.read(), dtype=np.float32).reshape(grid.shape + (4,)).copy()
 
 

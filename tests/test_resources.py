@@ -172,7 +172,7 @@ def test_failed_bake_releases_its_objects(ctx, monkeypatch):
     def broken(*args, **kw):
         raise RuntimeError("simulated failure in the encode stage")
 
-    monkeypatch.setattr(bake_module, "encode", broken)
+    monkeypatch.setattr(bake_module, "encode_to_buffer", broken)  # the bake's encode stage
     try:
         with pytest.raises(RuntimeError, match="simulated"):
             aogpu.bake(mesh, 8, context=ctx)
@@ -272,7 +272,7 @@ def test_gl_errors_in_a_stage_raise_and_release(ctx, monkeypatch):
     """A GL error during a stage (here the stale-framebuffer rebind that every second bake
     used to trigger in the voxeliser) raises GPUError, and the bake still releases its objects."""
     bake_module = sys.modules["aogpu.bake"]
-    real_encode = bake_module.encode
+    real_encode = bake_module.encode_to_buffer  # the bake's encode stage
 
     def encode_with_gl_error(c, grid, swept):
         stale = c.gl.empty_framebuffer((4, 4))
@@ -283,7 +283,7 @@ def test_gl_errors_in_a_stage_raise_and_release(ctx, monkeypatch):
 
     mesh = aogpu.load_mesh(mesh_path("spot"))
     aogpu.bake(mesh, 8, context=ctx)
-    monkeypatch.setattr(bake_module, "encode", encode_with_gl_error)
+    monkeypatch.setattr(bake_module, "encode_to_buffer", encode_with_gl_error)
     log = GLObjectLog(ctx.gl)
     try:
         with pytest.raises(aogpu.GPUError, match="GL_INVALID_OPERATION in the encode stage"):

@@ -74,6 +74,26 @@ def test_pair_index_and_binary_search_voxelise_alike(ctx, monkeypatch, name):
         assert np.array_equal(indexed.octants, searched.octants)
 
 
+def test_encode_to_buffer_matches_the_texture_encode(ctx, rng):
+    """The bake's encode (into a buffer, read back) and LiveBake's (into the texture) store the
+    same bits, on random swept values including nearly solid cells and exact ties."""
+    from aogpu.encode import encode, encode_to_buffer, read_volume
+    from aogpu.grid import Grid
+
+    for res in ((5, 7, 3), (16, 16, 16), (33, 2, 17)):
+        grid = Grid.make([[0, 0, 0], [1, 1, 1]], res)
+        swept = rng.uniform(0, 1, (8,) + grid.shape).astype(np.float32)
+        swept[:, 0] = 0.5  # all octants equal: D = 0
+        swept[:, -1] = 1.0 - rng.uniform(0, 1e-6, swept[:, -1].shape).astype(np.float32)
+        buf = ctx.gl.buffer(swept.tobytes())
+        tex, texels = encode(ctx, grid, buf), encode_to_buffer(ctx, grid, buf)
+        try:
+            assert read_volume(grid, tex).tobytes() == read_volume(grid, texels).tobytes()
+        finally:
+            for obj in (buf, tex, texels):
+                obj.release()
+
+
 def test_kept_uploads_die_with_their_mesh(monkeypatch):
     import aogpu.gl.context as context_module
 

@@ -1,11 +1,20 @@
 #version 430
 // Per cell: W = mean of the 8 swept values; D = sum of v_o * (-s_o) points toward the
 // occluders. Stores the directed solid angle (D_hat * W, W). Mirrors aogpu.reference.encode.
+// Into the volume texture, or (AO_ENCODE_TO_BUFFER: a bake that only reads the volume back)
+// into a buffer in the texture's texel order, with the same arithmetic.
 #include "lib/conventions.glsl"
 
 layout(local_size_x = 64) in;
 layout(std430, binding = 1) readonly buffer Swept { float swept[]; };  // [o][z][y][x]
+#ifndef AO_ENCODE_TO_BUFFER
+#define AO_ENCODE_TO_BUFFER 0  // GLSL has no implicit 0 for an undefined macro
+#endif
+#if AO_ENCODE_TO_BUFFER
+layout(std430, binding = 2) writeonly buffer Texels { vec4 texels[]; };  // [z][y][x], the texture's order
+#else
 layout(rgba32f, binding = 0) writeonly uniform image3D u_volume;
+#endif
 
 uniform ivec3 u_res;
 
@@ -42,8 +51,12 @@ void main()
     float w = total * 0.125;
     float len = length(d);
     vec3 xyz = d * (w / max(len, AO_DIRECTION_EPSILON));
+#if AO_ENCODE_TO_BUFFER
+    texels[cell] = vec4(xyz, w);
+#else
     int x = cell % u_res.x;
     int y = (cell / u_res.x) % u_res.y;
     int z = cell / (u_res.x * u_res.y);
     imageStore(u_volume, ivec3(x, y, z), vec4(xyz, w));
+#endif
 }

@@ -21,6 +21,9 @@ struct Triangle {
 
 layout(std430, binding = 2) readonly buffer Triangles { Triangle tris[]; };
 layout(std430, binding = 3) readonly buffer PairStart { uint pairStart[]; };  // F + 1 entries
+#ifndef AO_PAIR_TRIANGLE
+#define AO_PAIR_TRIANGLE 0  // GLSL has no implicit 0 for an undefined macro
+#endif
 #if AO_PAIR_TRIANGLE
 layout(std430, binding = 4) readonly buffer PairTriangle { uint pairTriangle[]; };  // per pair
 #endif
