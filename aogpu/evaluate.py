@@ -214,3 +214,116 @@ def volume_occlusion_world(data: np.ndarray, world_to_volume: np.ndarray, points
     uvw = points @ m[:3, :3].T + m[:3, 3]
     return volume_occlusion_local(data, uvw, object_normals(m, normals), form_factor,
                                   border_fade_texels, normal_offset_texels)
+
+
+# -- the first bounce: the numpy mirror of shaders/lib/ao_bounce.glsl -------------------------
+#: The lobes ``AO_BOUNCE_LOBE`` selects in GLSL, by name; the index is the GLSL value
+#: (``AO_BOUNCE_LOBE_SPHERE`` 0, ``AO_BOUNCE_LOBE_CLAMPED`` 1). The first is the default.
+BOUNCE_LOBES = ("sphere", "clamped")
+
+
+def _check_lobe(lobe: str) -> None:
+    if lobe not in BOUNCE_LOBES:
+        raise ValueError(f"bounce lobe must be one of {', '.join(BOUNCE_LOBES)}, not {lobe!r}")
+
+
+def bounce_sun_lobe(c: np.ndarray, lobe: str = "sphere") -> np.ndarray:
+    """``aoBounceSunLobe``: mean of ``max(0, m.l)`` over the visible side's normals, from
+    ``c = v.l``. ``sphere``: a Lambertian sphere's phase law ``2/(3 pi) (sin a + (pi - a) cos a)``;
+    ``clamped``: ``max(0, c)``."""
+    _check_lobe(lobe)
+    c = np.clip(np.asarray(c, dtype=np.float64), -1.0, 1.0)
+    if lobe == "clamped":
+        return np.maximum(c, 0.0)
+    s = np.sqrt(np.maximum(1.0 - c * c, 0.0))
+    a = np.arctan2(s, c)
+    return (2.0 / (3.0 * np.pi)) * (s + (np.pi - a) * c)
+
+
+def bounce_sky_lobe(c: np.ndarray, lobe: str = "sphere") -> np.ndarray:
+    """``aoBounceSkyLobe``: mean of ``(1 + m.up) / 2`` over the visible side's normals, from
+    ``c = v.up`` (``sphere``: ``1/2 + c/3``; ``clamped``: ``(1 + c) / 2``)."""
+    _check_lobe(lobe)
+    c = np.clip(np.asarray(c, dtype=np.float64), -1.0, 1.0)
+    return 0.5 + 0.5 * c if lobe == "clamped" else 0.5 + c / 3.0
+
+
+def _rows(v: np.ndarray, n: int) -> np.ndarray:
+    return np.broadcast_to(np.asarray(v, dtype=np.float64).reshape(-1, 3), (n, 3))
+
+
+def directed_bounce_lobes(dsa: np.ndarray, light: np.ndarray, up: np.ndarray,
+                          lobe: str = "sphere") -> np.ndarray:
+    """``aoDirectedBounceLobes``: (N, 2) ``(f, g)`` for directed solid angles ``dsa`` (N, 4),
+    light directions and up vectors (3,) or (N, 3) in the same space (need not be unit)."""
+    _check_lobe(lobe)
+    dsa = np.asarray(dsa, dtype=np.float64).reshape(-1, 4)
+    n = len(dsa)
+    light, up = _rows(light, n), _rows(up, n)
+    w = np.clip(dsa[:, 3], 0.0, 1.0)
+    length = np.linalg.norm(dsa[:, :3], axis=1)
+    empty = (w <= 0.0) | (length <= 0.0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        directionality = np.where(empty, 0.0, np.minimum(length / w, 1.0))
+        v = np.where(empty[:, None], 0.0, -dsa[:, :3] / length[:, None])
+        ll = np.linalg.norm(light, axis=1)
+        lu = np.linalg.norm(up, axis=1)
+        cl = np.where(ll > 0.0, np.sum(v * light, axis=1) / ll, 0.0)
+        cu = np.where(lu > 0.0, np.sum(v * up, axis=1) / lu, 0.0)
+    f = 0.25 + (bounce_sun_lobe(cl, lobe) - 0.25) * directionality
+    g = 0.5 + (bounce_sky_lobe(cu, lobe) - 0.5) * directionality
+    return np.stack([np.where(empty, 0.25, f), np.where(empty, 0.5, g)], axis=1)
+
+
+def volume_bounce_local(data: np.ndarray, uvw: np.ndarray, normals: np.ndarray, light: np.ndarray,
+                        up: np.ndarray, albedo, light_color, sky_color, lobe: str = "sphere",
+                        form_factor: str = "exact",
+                        border_fade_texels: float = DEFAULT_BORDER_FADE_TEXELS,
+                        normal_offset_texels: float = DEFAULT_NORMAL_OFFSET_TEXELS) -> np.ndarray:
+    """``aoVolumeBounceLocal``: bounce irradiance (N, 3) at ``uvw`` (N, 3) with ``normals``,
+    ``light`` and ``up`` in mesh space; ``albedo``, ``light_color`` (E_sun), ``sky_color``
+    (E_sky) RGB (3,) or scalars. 0 outside [0, 1]^3, same fade and offset as the AO term."""
+    uvw = np.asarray(uvw, dtype=np.float64).reshape(-1, 3)
+    normals = np.asarray(normals, dtype=np.float64).reshape(-1, 3)
+    if len(uvw) != len(normals):
+        raise ValueError(f"points and normals differ in length: {len(uvw)} vs {len(normals)}")
+    n = len(uvw)
+    light, up = _rows(light, n), _rows(up, n)
+    albedo, light_color, sky_color = (np.broadcast_to(np.asarray(c, np.float64), (3,)) for c in
+                                      (albedo, light_color, sky_color))
+    inside = np.all((uvw >= 0.0) & (uvw <= 1.0), axis=1)
+    out = np.zeros((n, 3), dtype=np.float64)
+    if inside.any():
+        nz, ny, nx = data.shape[:3]
+        size = (nx, ny, nz)
+        fade = border_fade(uvw[inside], size, border_fade_texels)
+        at = uvw[inside] + normal_offset(normals[inside], size, normal_offset_texels)
+        dsa = sample_trilinear(data, at)
+        occ = np.where(fade <= 0.0, 0.0, fade * directed_occlusion(dsa, normals[inside], form_factor))
+        lobes = directed_bounce_lobes(dsa, light[inside], up[inside], lobe)
+        out[inside] = albedo * occ[:, None] * (light_color * lobes[:, :1] + sky_color * lobes[:, 1:])
+    return out
+
+
+def volume_bounce(data: np.ndarray, bounds: np.ndarray, points: np.ndarray, normals: np.ndarray,
+                  light: np.ndarray, up: np.ndarray, albedo, light_color, sky_color, **kwargs) -> np.ndarray:
+    """Bounce irradiance (N, 3) at ``points`` (N, 3) with ``normals``, in mesh coordinates, like
+    :func:`volume_occlusion`; ``light`` and ``up`` are mesh-space directions. Keywords as
+    :func:`volume_bounce_local` (``lobe``, ``form_factor``, border fade, normal offset)."""
+    points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    bounds = np.asarray(bounds, dtype=np.float64)
+    uvw = (points - bounds[0]) / (bounds[1] - bounds[0])
+    return volume_bounce_local(data, uvw, normals, light, up, albedo, light_color, sky_color, **kwargs)
+
+
+def volume_bounce_world(data: np.ndarray, world_to_volume: np.ndarray, points: np.ndarray,
+                        normals: np.ndarray, light: np.ndarray, up: np.ndarray, albedo, light_color,
+                        sky_color, **kwargs) -> np.ndarray:
+    """``aoVolumeBounce``: bounce irradiance (N, 3) at world ``points`` (N, 3) with world
+    ``normals``, world ``light`` direction and ``up`` ((3,) or (N, 3))."""
+    m = np.asarray(world_to_volume, dtype=np.float64)
+    points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    n = len(points)
+    uvw = points @ m[:3, :3].T + m[:3, 3]
+    return volume_bounce_local(data, uvw, object_normals(m, normals), object_normals(m, _rows(light, n)),
+                               object_normals(m, _rows(up, n)), albedo, light_color, sky_color, **kwargs)

@@ -7,7 +7,7 @@ from typing import Optional
 import moderngl
 import numpy as np
 
-from .evaluate import FORM_FACTORS
+from .evaluate import BOUNCE_LOBES, FORM_FACTORS
 from .encode import dispatch_2d
 from .gl.context import Context
 
@@ -116,3 +116,73 @@ def object_normals_gpu(ctx: Context, world_to_volume: np.ndarray, normals: np.nd
     out = _run(ctx, 3, np.zeros((len(n), 3), np.float32), n, world_to_volume=world_to_volume,
                channels=4)
     return out[:, :3]
+
+
+# -- the first bounce (shaders/lib/ao_bounce.glsl) ---------------------------------------------
+def _bounce_defines(lobe: str, form_factor: str) -> dict:
+    defines = _library_defines(form_factor)
+    if lobe != BOUNCE_LOBES[0]:
+        defines["AO_BOUNCE_LOBE"] = BOUNCE_LOBES.index(lobe)
+    return defines
+
+
+def _run_bounce(ctx: Context, mode: int, first: np.ndarray, normals: np.ndarray, light, up,
+                albedo=(1.0, 1.0, 1.0), light_color=(1.0, 1.0, 1.0), sky_color=(1.0, 1.0, 1.0),
+                data: Optional[np.ndarray] = None, world_to_volume: Optional[np.ndarray] = None,
+                lobe: str = "sphere", form_factor: str = "exact") -> np.ndarray:
+    n = len(first)
+    packed = np.zeros((n, 2, 4), dtype=np.float32)
+    packed[:, 0, : first.shape[1]] = first
+    packed[:, 1, :3] = normals
+    shader = ctx.compute("tools/evaluate_bounce.comp", {"EVAL_MODE": mode, **_bounce_defines(lobe, form_factor)})
+    ctx.make_current()
+    tex = volume_texture(ctx, data) if data is not None else None
+    inputs = ctx.gl.buffer(packed.tobytes())
+    outputs = ctx.gl.buffer(reserve=16 * max(n, 1))
+    try:
+        inputs.bind_to_storage_buffer(0)
+        outputs.bind_to_storage_buffer(1)
+        if tex is not None:
+            tex.use(0)
+            shader["u_volume"].value = 0
+        if world_to_volume is not None:
+            shader["u_worldToVolume"].write(np.asarray(world_to_volume, np.float32).T.tobytes())
+        for name, value in (("u_light", light), ("u_up", up), ("u_albedo", albedo),
+                            ("u_lightColor", light_color), ("u_skyColor", sky_color)):
+            member = shader.get(name, None)   # mode 0 compiles the colours away
+            if member is not None:
+                member.value = tuple(float(v) for v in np.broadcast_to(np.asarray(value, float), (3,)))
+        shader["u_count"].value = n
+        shader.run(*dispatch_2d((n + 63) // 64))
+        ctx.gl.memory_barrier()
+        return np.frombuffer(outputs.read(), dtype=np.float32)[: n * 4].reshape(n, 4).copy()
+    finally:
+        inputs.release()
+        outputs.release()
+        if tex is not None:
+            tex.release()
+
+
+def directed_bounce_lobes_gpu(ctx: Context, dsa: np.ndarray, light, up, lobe: str = "sphere") -> np.ndarray:
+    """GLSL ``aoDirectedBounceLobes`` for ``dsa`` (N, 4) and one light / up (3,); (N, 2) float32."""
+    dsa = np.asarray(dsa, np.float32)
+    return _run_bounce(ctx, 0, dsa, np.zeros((len(dsa), 3), np.float32), light, up, lobe=lobe)[:, :2]
+
+
+def volume_bounce_gpu(ctx: Context, data: np.ndarray, bounds: np.ndarray, points: np.ndarray,
+                      normals: np.ndarray, light, up, albedo, light_color, sky_color,
+                      lobe: str = "sphere", form_factor: str = "exact") -> np.ndarray:
+    """GLSL ``aoVolumeBounceLocal`` on an RGBA32F texture of ``data``; (N, 3) float32."""
+    bounds = np.asarray(bounds, np.float64)
+    uvw = (np.asarray(points, np.float64) - bounds[0]) / (bounds[1] - bounds[0])
+    return _run_bounce(ctx, 1, uvw.astype(np.float32), np.asarray(normals, np.float32), light, up, albedo,
+                       light_color, sky_color, data=data, lobe=lobe, form_factor=form_factor)[:, :3]
+
+
+def volume_bounce_world_gpu(ctx: Context, data: np.ndarray, world_to_volume: np.ndarray, points: np.ndarray,
+                            normals: np.ndarray, light, up, albedo, light_color, sky_color,
+                            lobe: str = "sphere", form_factor: str = "exact") -> np.ndarray:
+    """GLSL ``aoVolumeBounce`` (the engine entry point) at world ``points`` (N, 3); (N, 3) float32."""
+    return _run_bounce(ctx, 2, np.asarray(points, np.float32), np.asarray(normals, np.float32), light, up,
+                       albedo, light_color, sky_color, data=data, world_to_volume=world_to_volume,
+                       lobe=lobe, form_factor=form_factor)[:, :3]

@@ -1,0 +1,223 @@
+"""The first bounce (shaders/lib/ao_bounce.glsl): its lobes against numeric integrals, its
+numpy mirror against the GLSL in every dialect, and its world entry point."""
+
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+
+import moderngl
+import numpy as np
+import pytest
+
+from aogpu import evaluate
+from aogpu.gl.shaders import build_source, read_source
+from aogpu.gpu_evaluate import directed_bounce_lobes_gpu, volume_bounce_gpu, volume_bounce_world_gpu
+from test_ao_library import BOUNDS, random_dsa, random_normals, random_similarity, random_volume
+
+TOL = 1e-5
+GLSLANG = shutil.which("glslangValidator")
+LIGHT = np.array([0.45, 0.8, 0.4]) / np.linalg.norm([0.45, 0.8, 0.4])
+UP = np.array([0.0, 1.0, 0.0])
+COLOURS = dict(albedo=(0.8, 0.3, 0.1), light_color=(0.62, 0.58, 0.52), sky_color=(0.5, 0.53, 0.58))
+
+
+def _sphere_directions(n: int, rng) -> np.ndarray:
+    d = rng.normal(size=(n, 3))
+    return d / np.linalg.norm(d, axis=1, keepdims=True)
+
+
+# -- the lobes are what the derivation says ------------------------------------------------
+def test_sphere_lobe_is_the_mean_over_the_visible_half_of_a_sphere(rng):
+    # f(v.l) = (1/pi) integral max(0, m.v) max(0, m.l) dm, estimated over 400k uniform normals.
+    m = _sphere_directions(400_000, rng)
+    v = np.array([0.0, 0.0, 1.0])
+    for angle in (0.0, 30.0, 60.0, 90.0, 120.0, 150.0, 180.0):
+        a = np.radians(angle)
+        light = np.array([np.sin(a), 0.0, np.cos(a)])
+        weight = np.maximum(m @ v, 0.0)                       # projected area toward the receiver
+        numeric = 4.0 * np.mean(weight * np.maximum(m @ light, 0.0))   # 4 pi / pi
+        assert evaluate.bounce_sun_lobe(np.cos(a)) == pytest.approx(numeric, abs=4e-3)
+        sky = 4.0 * np.mean(weight * (1.0 + m @ light) / 2.0)          # light standing in for up
+        assert evaluate.bounce_sky_lobe(np.cos(a)) == pytest.approx(sky, abs=4e-3)
+    # The flat-face lobe is the plain clamped cosine, and the two differ (the test can fail).
+    c = np.linspace(-1, 1, 101)
+    np.testing.assert_allclose(evaluate.bounce_sun_lobe(c, "clamped"), np.maximum(c, 0.0))
+    assert np.abs(evaluate.bounce_sun_lobe(c, "sphere") - evaluate.bounce_sun_lobe(c, "clamped")).max() > 0.3
+
+
+@pytest.mark.parametrize("lobe", evaluate.BOUNCE_LOBES)
+def test_lobe_means_over_all_directions_are_the_blend_targets(rng, lobe):
+    # Undirected texels (directionality 0) use 1/4 and 1/2: the means of f and g over every v.
+    c = _sphere_directions(400_000, rng) @ LIGHT
+    assert np.mean(evaluate.bounce_sun_lobe(c, lobe)) == pytest.approx(0.25, abs=2e-3)
+    assert np.mean(evaluate.bounce_sky_lobe(c, lobe)) == pytest.approx(0.5, abs=2e-3)
+    dsa = np.array([[0.0, 0.0, 0.0, 0.5], [0.0, 0.0, 0.0, 0.0]])
+    np.testing.assert_allclose(evaluate.directed_bounce_lobes(dsa, LIGHT, UP, lobe), [[0.25, 0.5]] * 2)
+
+
+def test_bounce_is_occlusion_times_albedo_times_light():
+    # A fully directed texel whose occluders lie straight up (D = +y): the side facing the
+    # receiver looks down, so a light overhead reaches none of it with the flat-face lobe.
+    data = np.zeros((8, 8, 8, 4), np.float32)
+    data[..., 1], data[..., 3] = 0.4, 0.4
+    uvw = np.array([[0.5, 0.5, 0.5]])
+    n = np.array([[0.0, 1.0, 0.0]])
+    occ = evaluate.volume_occlusion_local(data, uvw, n)[0]
+    for lobe in evaluate.BOUNCE_LOBES:
+        got = evaluate.volume_bounce_local(data, uvw, n, UP, UP, 0.5, 2.0, 1.0, lobe=lobe)[0]
+        f = evaluate.bounce_sun_lobe(-1.0, lobe)
+        g = evaluate.bounce_sky_lobe(-1.0, lobe)
+        np.testing.assert_allclose(got, 0.5 * occ * (2.0 * f + 1.0 * g), atol=1e-12)
+    lit_below = evaluate.volume_bounce_local(data, uvw, n, -UP, UP, 0.5, 2.0, 0.0, lobe="clamped")[0]
+    np.testing.assert_allclose(lit_below, 0.5 * occ * 2.0, atol=1e-12)
+    # Outside the volume: nothing.
+    assert np.all(evaluate.volume_bounce_local(data, np.array([[1.2, 0.5, 0.5]]), n, UP, UP, 1, 1, 1) == 0)
+
+
+def test_unknown_lobe_is_rejected():
+    with pytest.raises(ValueError, match="bounce lobe"):
+        evaluate.bounce_sun_lobe(0.5, "cosine")
+
+
+def test_world_entry_is_invariant_under_moving_the_object(rng):
+    data = random_volume(rng)
+    p_obj = rng.uniform(BOUNDS[0] - 0.3, BOUNDS[1] + 0.3, (400, 3))
+    n_obj = random_normals(rng, 400)
+    l_obj, up_obj = _sphere_directions(2, rng)
+    local = evaluate.volume_bounce(data, BOUNDS, p_obj, n_obj, l_obj, up_obj, **COLOURS)
+    assert (local[:, 0] > 0).sum() > 100
+    for _ in range(4):
+        model = random_similarity(rng)
+        rot = model[:3, :3] / np.cbrt(np.linalg.det(model[:3, :3]))
+        w2v = evaluate.uvw_matrix(BOUNDS) @ np.linalg.inv(model)
+        p_world = p_obj @ model[:3, :3].T + model[:3, 3]
+        world = evaluate.volume_bounce_world(data, w2v, p_world, n_obj @ rot.T, rot @ l_obj, rot @ up_obj, **COLOURS)
+        np.testing.assert_allclose(world, local, atol=1e-9)
+
+
+# -- GPU against numpy -----------------------------------------------------------------------
+@pytest.mark.parametrize("lobe", evaluate.BOUNCE_LOBES)
+def test_lobes_gpu_match_numpy(ctx, rng, lobe):
+    dsa = random_dsa(rng, 20000).astype(np.float32)
+    light, up = _sphere_directions(2, rng) * [[1.0], [2.5]]      # up not unit on purpose
+    got = directed_bounce_lobes_gpu(ctx, dsa, light, up, lobe)
+    want = evaluate.directed_bounce_lobes(dsa, light.astype(np.float32), up.astype(np.float32), lobe)
+    np.testing.assert_allclose(got, want, atol=TOL)
+
+
+@pytest.mark.parametrize("lobe", evaluate.BOUNCE_LOBES)
+@pytest.mark.parametrize("form_factor", ["exact", "fast"])
+def test_local_bounce_gpu_matches_numpy(ctx, rng, lobe, form_factor):
+    data = random_volume(rng)
+    points = rng.uniform(BOUNDS[0] - 0.2, BOUNDS[1] + 0.2, (20000, 3))
+    normals = random_normals(rng, 20000)
+    light, up = _sphere_directions(2, rng)
+    got = volume_bounce_gpu(ctx, data, BOUNDS, points, normals, light, up, lobe=lobe, form_factor=form_factor,
+                            **COLOURS)
+    uvw = ((points - BOUNDS[0]) / (BOUNDS[1] - BOUNDS[0])).astype(np.float32)
+    want = evaluate.volume_bounce_local(data, uvw, normals.astype(np.float32), light, up, lobe=lobe,
+                                        form_factor=form_factor, **COLOURS)
+    assert (want[:, 0] > 0).sum() > 5000
+    np.testing.assert_allclose(got, want, atol=TOL)
+
+
+def test_world_bounce_gpu_matches_numpy(ctx, rng):
+    data = random_volume(rng)
+    model = random_similarity(rng)
+    w2v = evaluate.uvw_matrix(BOUNDS) @ np.linalg.inv(model)
+    p_obj = rng.uniform(BOUNDS[0] - 0.2, BOUNDS[1] + 0.2, (5000, 3))
+    points = p_obj @ model[:3, :3].T + model[:3, 3]
+    normals = random_normals(rng, 5000)
+    got = volume_bounce_world_gpu(ctx, data, w2v, points, normals, LIGHT, UP, **COLOURS)
+    want = evaluate.volume_bounce_world(data, w2v.astype(np.float32), points.astype(np.float32),
+                                        normals.astype(np.float32), LIGHT, UP, **COLOURS)
+    assert (want[:, 0] > 0).sum() > 1000
+    np.testing.assert_allclose(got, want, atol=TOL)
+
+
+# -- every dialect -----------------------------------------------------------------------------
+def _run_dialect(ctx, dialect, dsa, normals, uvw, volume):
+    gl = ctx.gl
+    ctx.make_current()
+    n = len(dsa)
+    prog = ctx.program(f"tools/dialect_{dialect}.vert", f"tools/dialect_bounce_{dialect}.frag")
+    rows = np.zeros((3, n, 4), np.float32)
+    rows[0], rows[1, :, :3], rows[2, :, :3] = dsa, normals, uvw
+    inputs = gl.texture((n, 3), 4, rows.tobytes(), dtype="f4")
+    inputs.filter = (moderngl.NEAREST, moderngl.NEAREST)
+    nz, ny, nx = volume.shape[:3]
+    vol = gl.texture3d((nx, ny, nz), 4, np.ascontiguousarray(volume, np.float32).tobytes(), dtype="f4")
+    vol.filter = (moderngl.LINEAR, moderngl.LINEAR)
+    vol.repeat_x = vol.repeat_y = vol.repeat_z = False
+    target = gl.texture((n, 1), 4, dtype="f4")
+    fbo = gl.framebuffer([target])
+    vao = gl.vertex_array(prog, [])
+    try:
+        inputs.use(0)
+        vol.use(1)
+        prog["u_inputs"].value = 0
+        prog["u_volume"].value = 1
+        for name, value in (("u_light", LIGHT), ("u_up", UP), ("u_albedo", COLOURS["albedo"]),
+                            ("u_lightColor", COLOURS["light_color"]), ("u_skyColor", COLOURS["sky_color"])):
+            prog[name].value = tuple(float(v) for v in value)
+        fbo.use()
+        gl.viewport = (0, 0, n, 1)
+        vao.render(moderngl.TRIANGLES, vertices=3)
+        return np.frombuffer(fbo.read(components=4, dtype="f4"), np.float32).reshape(n, 4)
+    finally:
+        for r in (vao, fbo, target, vol, inputs):
+            r.release()
+
+
+def _dialect_case(rng):
+    dsa = random_dsa(rng, 256).astype(np.float32)
+    normals = random_normals(rng, 256).astype(np.float32)
+    uvw = rng.uniform(-0.1, 1.1, (256, 3)).astype(np.float32)
+    volume = random_volume(rng, (4, 5, 6))
+    lobes = evaluate.directed_bounce_lobes(dsa, LIGHT, UP)
+    bounce = evaluate.volume_bounce_local(volume, uvw, normals, LIGHT, UP, **COLOURS)
+    return dsa, normals, uvw, volume, lobes, bounce
+
+
+@pytest.mark.parametrize("dialect", ["330", "410", "450"])
+def test_desktop_dialects_compile_and_match_numpy(ctx, rng, dialect):
+    dsa, normals, uvw, volume, lobes, bounce = _dialect_case(rng)
+    out = _run_dialect(ctx, dialect, dsa, normals, uvw, volume)
+    np.testing.assert_allclose(out[:, :2], lobes, atol=TOL)
+    np.testing.assert_allclose(out[:, 2:], bounce[:, :2], atol=TOL)
+    assert (bounce[:, 0] > 0).sum() > 50
+
+
+def test_es300_runs_on_the_gl_context_where_supported(ctx, rng):
+    if "GL_ARB_ES3_compatibility" not in ctx.gl.extensions:
+        pytest.skip(f"{ctx.renderer} lacks GL_ARB_ES3_compatibility (glslang still checks ES 3.00 below)")
+    dsa, normals, uvw, volume, lobes, bounce = _dialect_case(rng)
+    out = _run_dialect(ctx, "es300", dsa, normals, uvw, volume)
+    np.testing.assert_allclose(out[:, :2], lobes, atol=TOL)
+    np.testing.assert_allclose(out[:, 2:], bounce[:, :2], atol=TOL)
+
+
+@pytest.mark.parametrize("lobe", [0, 1])
+def test_es300_compiles_with_glslang(tmp_path, lobe):
+    if GLSLANG is None:
+        message = "glslangValidator not found: apt-get install glslang-tools (.ci/run installs it)"
+        if os.environ.get("CI"):
+            pytest.fail(message)
+        pytest.skip(message)
+    source = build_source("tools/dialect_bounce_es300.frag", {"AO_BOUNCE_LOBE": lobe})
+    assert source.lstrip().startswith("#version 300 es")
+    assert "AOGPU_AO_BOUNCE_GLSL" in source and "AOGPU_AO_VOLUME_GLSL" in source
+    path = tmp_path / "shader.frag"
+    path.write_text(source)
+    r = subprocess.run([GLSLANG, "-S", "frag", str(path)], capture_output=True, text=True, timeout=60)
+    assert r.returncode == 0, r.stdout + r.stderr
+
+
+def test_bounce_library_includes_only_the_ao_library():
+    source = read_source("lib/ao_bounce.glsl")
+    includes = [line.strip() for line in source.splitlines() if line.strip().startswith("#include")]
+    assert includes == ['#include "lib/ao_volume.glsl"']
+    assert ("vec3 aoVolumeBounce(sampler3D volume, mat4 worldToVolume, vec3 worldPos, vec3 worldNormal,"
+            in source)
