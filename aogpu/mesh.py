@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import hashlib
 import os
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, Union
 
@@ -38,6 +38,10 @@ class Mesh:
     normals: np.ndarray | None = field(default=None, repr=False, compare=False)
     box: np.ndarray | None = field(default=None, repr=False, compare=False)
     _digest: list = field(default_factory=list, repr=False, compare=False)
+    #: Area-weighted mean of the mesh's own colours, linear RGB in [0, 1] (None: it has none),
+    #: and where it came from: ``vertex colours``, ``face colours`` or ``texture``.
+    albedo: tuple | None = field(default=None, repr=False, compare=False)
+    albedo_source: str | None = field(default=None, repr=False, compare=False)
 
     @property
     def triangles(self) -> np.ndarray:
@@ -63,9 +67,10 @@ class Mesh:
         return self._digest[0]
 
 
-def _from_trimesh(obj: Any, name: str) -> tuple[np.ndarray, np.ndarray]:
+def _from_trimesh(obj: Any, name: str) -> tuple[np.ndarray, np.ndarray, Any]:
     import trimesh
 
+    colour = mean_colour(obj)
     if isinstance(obj, trimesh.Scene):
         # Flatten with each node's transform applied.
         geoms = [g for g in obj.dump(concatenate=False) if isinstance(g, trimesh.Trimesh)]
@@ -77,7 +82,70 @@ def _from_trimesh(obj: Any, name: str) -> tuple[np.ndarray, np.ndarray]:
             f"{name}: loaded as {type(obj).__name__}, not a triangle mesh; "
             "give a file with faces (OBJ, PLY, STL, OFF, GLB/glTF)"
         )
-    return np.asarray(obj.vertices), np.asarray(obj.faces)
+    return np.asarray(obj.vertices), np.asarray(obj.faces), colour
+
+
+def srgb_to_linear(c: np.ndarray) -> np.ndarray:
+    """sRGB-encoded values in [0, 1] to linear reflectance (the IEC 61966-2-1 curve)."""
+    c = np.asarray(c, dtype=np.float64)
+    return np.where(c <= 0.04045, c / 12.92, ((c + 0.055) / 1.055) ** 2.4)
+
+
+def _face_colours(geom: Any) -> tuple[np.ndarray, str] | None:
+    """Linear RGB per face (F, 3) of one trimesh geometry's own colours, or None."""
+    import trimesh
+
+    visual = getattr(geom, "visual", None)
+    kind = getattr(visual, "kind", None)
+    try:
+        if kind == "texture":
+            material = getattr(visual, "material", None)
+            placeholder = np.asarray(trimesh.visual.material.color_image())
+            image = getattr(material, "image", None)
+            # trimesh gives an OBJ with UVs but no material a 2x2 grey placeholder image: not a colour.
+            if image is not None and np.array_equal(np.asarray(image), placeholder):
+                return None
+            corners = np.asarray(visual.to_color().vertex_colors)[:, :3] / 255.0
+            return srgb_to_linear(corners)[geom.faces].mean(axis=1), "texture"
+        if kind == "vertex":
+            corners = np.asarray(visual.vertex_colors)[:, :3] / 255.0
+            return srgb_to_linear(corners)[geom.faces].mean(axis=1), "vertex colours"
+        if kind == "face":
+            return srgb_to_linear(np.asarray(visual.face_colors)[:, :3] / 255.0), "face colours"
+    except (AttributeError, IndexError, TypeError, ValueError):  # a visual trimesh cannot sample
+        return None
+    return None
+
+
+def mean_colour(obj: Any) -> tuple[tuple[float, float, float], str] | None:
+    """Area-weighted mean of a trimesh object's vertex, face or texture colours (linear RGB,
+    averaged after decoding sRGB) and its source; None when it has none. In a scene, parts
+    without colours count as :data:`DEFAULT_ALBEDO`."""
+    import trimesh
+
+    geoms = ([g for g in obj.dump(concatenate=False) if isinstance(g, trimesh.Trimesh)]
+             if isinstance(obj, trimesh.Scene) else [obj])
+    total, acc, sources = 0.0, np.zeros(3), []
+    for g in geoms:
+        try:
+            area = np.asarray(g.area_faces, dtype=np.float64)
+        except (AttributeError, ValueError):
+            continue
+        found = _face_colours(g)
+        colours = np.tile(DEFAULT_ALBEDO, (len(area), 1)) if found is None else found[0]
+        if found is not None:
+            sources.append(found[1])
+        total += float(area.sum())
+        acc += (area[:, None] * colours).sum(axis=0)
+    if not sources or not total > 0.0 or not np.all(np.isfinite(acc)):
+        return None
+    mean = np.clip(acc / total, 0.0, 1.0)  # a mean of values in [0, 1]; the clip only absorbs rounding
+    return tuple(float(v) for v in mean), " + ".join(sorted(set(sources)))
+
+
+#: Albedo of a mesh with no colours of its own and no ``albedo`` option: a mid grey
+#: reflectance, linear RGB.
+DEFAULT_ALBEDO = (0.5, 0.5, 0.5)
 
 
 def _describe_load_failure(exc: BaseException) -> str:
@@ -101,7 +169,7 @@ def _describe_load_failure(exc: BaseException) -> str:
     return type(exc).__name__
 
 
-def _load_file(path: Path) -> tuple[np.ndarray, np.ndarray]:
+def _load_file(path: Path) -> tuple[np.ndarray, np.ndarray, Any]:
     import trimesh
 
     if not path.exists():
@@ -135,10 +203,11 @@ def load_mesh(source: MeshSource) -> Mesh:
     if isinstance(source, Mesh):
         return source
     name = "mesh"
+    colour = None
     if isinstance(source, (str, os.PathLike)):
         path = Path(source)
         name = path.stem
-        vertices, faces = _load_file(path)
+        vertices, faces, colour = _load_file(path)
     elif isinstance(source, tuple):
         if len(source) != 2:
             raise MeshError(f"mesh arrays must be a (vertices, faces) pair, got {len(source)} items")
@@ -149,13 +218,16 @@ def load_mesh(source: MeshSource) -> Mesh:
         except ImportError:  # pragma: no cover - trimesh is a dependency
             trimesh = None
         if trimesh is not None and isinstance(source, (trimesh.Trimesh, trimesh.Scene)):
-            vertices, faces = _from_trimesh(source, "mesh")
+            vertices, faces, colour = _from_trimesh(source, "mesh")
         else:
             raise MeshError(
                 f"cannot use a {type(source).__name__} as a mesh; give a path, a trimesh.Trimesh "
                 "or a (vertices, faces) pair"
             )
-    return _validate(vertices, faces, name)
+    mesh = _validate(vertices, faces, name)
+    if colour is not None:
+        mesh = replace(mesh, albedo=colour[0], albedo_source=colour[1])
+    return mesh
 
 
 def _validate(vertices: Any, faces: Any, name: str) -> Mesh:

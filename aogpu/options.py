@@ -32,6 +32,7 @@ from .grid import (COMBINE_MODES, DEFAULT_COMBINE, DEFAULT_EPS, DEFAULT_EXCLUDE_
                    VOXELIZE_METHODS, CellSize, Grid, Longest, Resolution, check_bounds, fitted_grid,
                    grown_bounds, parse_resolution)
 from .memory import parse_memory_budget
+from .mesh import DEFAULT_ALBEDO
 
 #: What a field does to a bake. ``grid`` and ``result`` fields change the volume and are in
 #: the cache key; ``output`` fields add outputs (also in the key); ``speed`` fields choose how
@@ -70,6 +71,11 @@ class BakeOptions:
                                  "leave each cell's own seed out of what it sees (CLI: --keep-self turns it off)",
                                  flag="--keep-self")
     keep_octants: bool = _option(False, "output", "also return the 8 swept values per cell (AOVolume.octants)")
+    albedo: Optional[tuple[float, float, float]] = _option(
+        None, "output", "the model's diffuse reflectance in the metadata, for the first bounce: linear R,G,B in "
+                        "[0, 1] (None: the area-weighted mean of the mesh's vertex, face or texture colours, "
+                        f"else grey {DEFAULT_ALBEDO[0]})",
+        flag="--albedo")
     voxelize_method: Optional[str] = _option(
         None, "speed", f"voxeliser layout: {', '.join(VOXELIZE_METHODS)} (default: per device, or $AOGPU_VOXELIZE)",
         flag="--voxelize-method")
@@ -113,6 +119,8 @@ class BakeOptions:
             raise GridError(f"unknown sweep method {self.sweep_method!r}; choose one of {', '.join(SWEEP_METHODS)}")
         if self.memory_budget is not None:
             parse_memory_budget(self.memory_budget)
+        if self.albedo is not None:
+            object.__setattr__(self, "albedo", check_albedo(self.albedo))
 
     # -- building ----------------------------------------------------------------------------
     @classmethod
@@ -165,10 +173,25 @@ class BakeOptions:
             "exclude_self": self.exclude_self,
             "octants": self.keep_octants,
         }
+        albedo, _ = self.resolved_albedo(mesh)
+        if albedo != DEFAULT_ALBEDO:
+            # Only then: a grey volume keeps the key it had before albedo existed (caches stay valid).
+            payload["albedo"] = list(albedo)
         return hashlib.sha256(json.dumps(payload, sort_keys=True).encode()).hexdigest()
+
+    def resolved_albedo(self, mesh) -> tuple[tuple[float, float, float], str]:
+        """The albedo a bake of ``mesh`` records and where it came from: this option
+        (``option``), the mesh's own colours (``vertex colours``, ``face colours``, ``texture``),
+        else :data:`~aogpu.mesh.DEFAULT_ALBEDO` (``default``)."""
+        if self.albedo is not None:
+            return self.albedo, "option"
+        if getattr(mesh, "albedo", None) is not None:
+            return tuple(mesh.albedo), mesh.albedo_source
+        return DEFAULT_ALBEDO, "default"
 
     def metadata(self, mesh, method: str) -> dict[str, Any]:
         """The ``settings`` dict a volume carries (and every file format stores)."""
+        albedo, albedo_source = self.resolved_albedo(mesh)
         return {
             "method": method,
             "combine": self.combine,
@@ -181,6 +204,8 @@ class BakeOptions:
             "faces": int(len(mesh.faces)),
             "dropped_faces": int(mesh.dropped_faces),
             "aogpu_version": __version__,
+            "albedo": list(albedo),
+            "albedo_source": albedo_source,
         }
 
     def describe(self) -> str:
@@ -214,6 +239,9 @@ class BakeOptions:
                     kwargs["metavar"] = "X0,Y0,Z0,X1,Y1,Z1"
                 elif f.name == "eps":
                     kwargs["type"] = float
+                elif f.name == "albedo":
+                    kwargs["type"] = parse_albedo_text
+                    kwargs["metavar"] = "R,G,B"
                 # Names (combine, methods) are checked by BakeOptions itself, so the CLI and
                 # the library refuse them with the same typed error.
                 parser.add_argument(*flags, **kwargs)
@@ -277,6 +305,30 @@ def parse_bounds_text(text: str) -> tuple[tuple[float, ...], tuple[float, ...]]:
     if len(values) != 6:
         raise argparse.ArgumentTypeError(f"bounds must be six numbers X0,Y0,Z0,X1,Y1,Z1, got {text!r}")
     return (tuple(values[:3]), tuple(values[3:]))
+
+
+def check_albedo(value: Any) -> tuple[float, float, float]:
+    """Three finite numbers in [0, 1] (linear RGB reflectance), or a GridError saying so."""
+    try:
+        rgb = tuple(float(v) for v in value)
+    except (TypeError, ValueError):
+        rgb = ()
+    if isinstance(value, (str, bytes)) or len(rgb) != 3 or not all(math.isfinite(v) and 0.0 <= v <= 1.0 for v in rgb):
+        raise GridError(f"albedo must be three numbers in [0, 1] (linear R, G, B), got {value!r}")
+    return rgb
+
+
+def parse_albedo_text(text: str) -> tuple[float, ...]:
+    """The CLI's ``--albedo R,G,B`` (or one grey value), range-checked by :class:`BakeOptions`."""
+    try:
+        values = tuple(float(p) for p in text.split(","))
+    except ValueError:
+        values = ()
+    if len(values) == 1:
+        values = values * 3
+    if len(values) != 3:
+        raise argparse.ArgumentTypeError(f"albedo must be R,G,B (or one grey value), got {text!r}")
+    return values
 
 
 def _default_text(value: Any) -> str:

@@ -19,6 +19,7 @@ from .atomic import atomic_path
 from .errors import GridError, VolumeFileError
 from .grid import Grid, N_OCTANTS, check_bounds, parse_resolution
 from .memory import format_bytes, resolve_budget
+from .mesh import DEFAULT_ALBEDO
 
 FORMAT_NAME = "aogpu-volume"
 FORMAT_VERSION = 1
@@ -49,6 +50,12 @@ class AOVolume:
     @property
     def grid(self) -> Grid:
         return Grid(self.bounds, self.resolution)
+
+    @property
+    def albedo(self) -> tuple[float, float, float]:
+        """The model's diffuse reflectance (linear RGB) recorded by the bake, for the first
+        bounce; volumes from before albedo existed read as :data:`aogpu.mesh.DEFAULT_ALBEDO`."""
+        return tuple(float(v) for v in self.settings.get("albedo", DEFAULT_ALBEDO))
 
     @property
     def W(self) -> np.ndarray:

@@ -221,3 +221,82 @@ def test_bounce_library_includes_only_the_ao_library():
     assert includes == ['#include "lib/ao_volume.glsl"']
     assert ("vec3 aoVolumeBounce(sampler3D volume, mat4 worldToVolume, vec3 worldPos, vec3 worldNormal,"
             in source)
+
+
+# -- per-volume albedo: a BakeOptions field, in the metadata of every format ---------------------
+def _coloured_box(colour, kind="vertex"):
+    import trimesh
+
+    box = trimesh.creation.box()
+    if kind == "vertex":
+        box.visual.vertex_colors = colour
+    else:
+        box.visual.face_colors = colour
+    return box
+
+
+def test_albedo_comes_from_the_option_the_mesh_or_the_default(ctx, tmp_path):
+    import aogpu
+    from aogpu.mesh import DEFAULT_ALBEDO, srgb_to_linear
+
+    red = _coloured_box([255, 0, 0, 255])
+    vol = aogpu.bake(red, 8, context=ctx)
+    assert vol.settings["albedo_source"] == "vertex colours"
+    np.testing.assert_allclose(vol.albedo, [1.0, 0.0, 0.0])
+    vol = aogpu.bake(red, 8, albedo=(0.2, 0.4, 0.6), context=ctx)
+    assert vol.albedo == (0.2, 0.4, 0.6) and vol.settings["albedo_source"] == "option"
+    plain = aogpu.bake((np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0.0]]), np.array([[0, 1, 2]])), 8, context=ctx)
+    assert plain.albedo == DEFAULT_ALBEDO and plain.settings["albedo_source"] == "default"
+    # Face colours, half the faces (and so half the area) one colour: the mean is of linear values.
+    colours = np.tile([0, 0, 255, 255], (12, 1))
+    colours[:6] = [128, 128, 128, 255]
+    mesh = aogpu.load_mesh(_coloured_box(colours, "face"))
+    grey = float(srgb_to_linear(128 / 255))
+    np.testing.assert_allclose(mesh.albedo, [grey / 2, grey / 2, (grey + 1) / 2])
+    assert mesh.albedo_source == "face colours"
+
+
+def test_texture_albedo_is_sampled_and_trimesh_placeholder_is_not_a_colour(shared_meshes):
+    import trimesh
+    from PIL import Image
+
+    import aogpu
+
+    box = trimesh.creation.box()
+    box.visual = trimesh.visual.TextureVisuals(uv=np.full((len(box.vertices), 2), 0.5),
+                                               image=Image.new("RGB", (4, 4), (0, 255, 0)))
+    mesh = aogpu.load_mesh(box)
+    assert mesh.albedo_source == "texture"
+    np.testing.assert_allclose(mesh.albedo, [0.0, 1.0, 0.0])
+    # spot.obj has UVs but no material; trimesh then invents a grey 2x2 image.
+    assert aogpu.load_mesh(shared_meshes / "spot.obj").albedo is None
+
+
+def test_albedo_travels_through_every_format(ctx, tmp_path):
+    import aogpu
+    from aogpu.export import write
+
+    vol = aogpu.bake(_coloured_box([255, 0, 0, 255]), 8, albedo=(0.7, 0.2, 0.1), context=ctx)
+    for name in ("v.npz", "v.ktx2", "v.exr", "v.raw"):
+        write(vol, tmp_path / name)
+        back = aogpu.load(tmp_path / name)
+        assert back.albedo == (0.7, 0.2, 0.1) and back.settings["albedo_source"] == "option", name
+
+
+def test_albedo_is_validated_and_in_the_key():
+    import aogpu
+    from aogpu import GridError, BakeOptions
+    from aogpu.cli import build_parser
+
+    for bad in ((1.2, 0, 0), (0.5, 0.5), "red", (float("nan"), 0, 0), (-0.1, 0, 0)):
+        with pytest.raises(GridError, match="albedo must be three numbers"):
+            BakeOptions(albedo=bad)
+    red, blue = aogpu.load_mesh(_coloured_box([255, 0, 0, 255])), aogpu.load_mesh(_coloured_box([0, 0, 255, 255]))
+    assert red.digest == blue.digest                    # same geometry: only the albedo differs
+    assert BakeOptions().key(red) != BakeOptions().key(blue)
+    grey = aogpu.load_mesh(_coloured_box([255, 0, 0, 255]).copy())
+    assert BakeOptions(albedo=(0.5, 0.5, 0.5)).key(grey) == BakeOptions().key(aogpu.load_mesh((grey.vertices, grey.faces)))
+    args = build_parser().parse_args(["bake", "m.obj", "--albedo", "0.8,0.1,0"])
+    assert BakeOptions.from_args(args).albedo == (0.8, 0.1, 0.0)
+    args = build_parser().parse_args(["bake", "m.obj", "--albedo", "0.3"])
+    assert BakeOptions.from_args(args).albedo == (0.3, 0.3, 0.3)

@@ -44,13 +44,21 @@ def test_volumes_metadata_and_keys_unchanged(ctx, name):
         np.testing.assert_array_equal(vol.octants, arrays[name + "/octants"])
     settings = dict(vol.settings)
     settings.pop("gl_renderer")
+    # albedo came after those files: a mesh without colours records the default grey.
+    assert _pop_albedo(settings) == ([0.5, 0.5, 0.5], "default")
     assert settings == case["settings"]
     opts = BakeOptions(**kwargs)
     assert opts.key(load_mesh(mesh)) == case["key"]
     # The same through an options object, and through the numpy reference.
     again = aogpu.bake(mesh, opts, context=ctx)
     np.testing.assert_array_equal(again.data, vol.data)
-    assert aogpu.reference.bake(mesh, opts).settings == case["reference_settings"]
+    reference_settings = dict(aogpu.reference.bake(mesh, opts).settings)
+    assert _pop_albedo(reference_settings) == ([0.5, 0.5, 0.5], "default")
+    assert reference_settings == case["reference_settings"]
+
+
+def _pop_albedo(settings: dict) -> tuple:
+    return settings.pop("albedo"), settings.pop("albedo_source")
 
 
 def test_volume_saved_before_still_loads():
@@ -103,7 +111,8 @@ def test_key_holds_what_changes_the_result_only():
     roles = option_roles()
     changed = {"resolution": 9, "bounds": [[-1, -1, -1], [2, 2, 2]], "eps": 0.25, "two_sided": True,
                "combine": "average", "exclude_self": False, "keep_octants": True,
-               "voxelize_method": "raster", "sweep_method": "planes", "skip_empty": False, "memory_budget": "1G"}
+               "voxelize_method": "raster", "sweep_method": "planes", "skip_empty": False, "memory_budget": "1G",
+               "albedo": (0.8, 0.2, 0.1)}
     assert set(changed) == {f.name for f in fields(BakeOptions)}  # a new field needs a line here
     for name, value in changed.items():
         differs = base.replace(**{name: value}).key(mesh) != key
