@@ -299,9 +299,17 @@ def cmd_bench_accuracy(args: argparse.Namespace) -> int:
 
 
 def _forward_bench(name: str, rest: Sequence[str]) -> int:
-    """``aogpu bench render|viewer ARGS``: those benchmarks keep their own command lines."""
+    """``aogpu bench render|viewer|bounce ARGS``: those benchmarks keep their own command lines."""
     if name == "render":
         from .bench.render import main as forward
+    elif name == "bounce":
+        from .bench.bounce import main as bounce_main
+
+        try:
+            return bounce_main(list(rest), default_meshes=_default_meshes())
+        except AogpuError as exc:
+            print(f"aogpu: error: {' '.join(str(exc).split())}", file=sys.stderr)
+            return 2
     else:
         from .bench.viewer import main as forward
     return forward(list(rest))
@@ -368,6 +376,7 @@ def build_parser() -> argparse.ArgumentParser:
     # Listed for --help; main() hands their arguments over before parsing.
     bench_sub.add_parser("render", help="render pass with and without the AO term (its own --help)")
     bench_sub.add_parser("viewer", help="viewer frame time and bake-to-screen latency under Xvfb (its own --help)")
+    bench_sub.add_parser("bounce", help="first bounce vs one-bounce Embree ground truth on the ground (its own --help)")
 
     p = sub.add_parser("render", help="bake a mesh and write the figure: model, field slice, AO "
                                       "term, scene without and with AO")
@@ -409,7 +418,7 @@ def _add_view_command(sub) -> None:
 
 def _run(argv: Optional[Sequence[str]] = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
-    if len(argv) >= 2 and argv[0] == "bench" and argv[1] in ("render", "viewer"):
+    if len(argv) >= 2 and argv[0] == "bench" and argv[1] in ("render", "viewer", "bounce"):
         return _forward_bench(argv[1], argv[2:])
     parser = build_parser()
     args = parser.parse_args(argv)

@@ -281,6 +281,7 @@ def volume_bounce_local(data: np.ndarray, uvw: np.ndarray, normals: np.ndarray, 
                         border_fade_texels: float = DEFAULT_BORDER_FADE_TEXELS,
                         normal_offset_texels: float = DEFAULT_NORMAL_OFFSET_TEXELS) -> np.ndarray:
     """``aoVolumeBounceLocal``: bounce irradiance (N, 3) at ``uvw`` (N, 3) with ``normals``,
+    ``albedo * occ * (light_color * f + sky_color * g * (1 - occ))`` (derivation in the GLSL),
     ``light`` and ``up`` in mesh space; ``albedo``, ``light_color`` (E_sun), ``sky_color``
     (E_sky) RGB (3,) or scalars. 0 outside [0, 1]^3, same fade and offset as the AO term."""
     uvw = np.asarray(uvw, dtype=np.float64).reshape(-1, 3)
@@ -301,7 +302,8 @@ def volume_bounce_local(data: np.ndarray, uvw: np.ndarray, normals: np.ndarray, 
         dsa = sample_trilinear(data, at)
         occ = np.where(fade <= 0.0, 0.0, fade * directed_occlusion(dsa, normals[inside], form_factor))
         lobes = directed_bounce_lobes(dsa, light[inside], up[inside], lobe)
-        out[inside] = albedo * occ[:, None] * (light_color * lobes[:, :1] + sky_color * lobes[:, 1:])
+        out[inside] = albedo * occ[:, None] * (light_color * lobes[:, :1]
+                                                + sky_color * (lobes[:, 1:] * (1.0 - occ[:, None])))
     return out
 
 

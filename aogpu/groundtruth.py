@@ -207,16 +207,9 @@ def make_receivers(mesh: Mesh, up: str, count: int, seed: int = 0,
     box = mesh.bounds
     diag = float(np.linalg.norm(box[1] - box[0]))
     grown = grown_bounds(box[0], box[1], eps)
-    up_v = parse_up(up)
-    axis = int(np.argmax(np.abs(up_v)))
     out: dict[str, tuple[np.ndarray, np.ndarray]] = {}
 
-    # Ground: the plane through the model's lowest point along up, over the grown footprint.
-    # A tiny lift keeps the points on the open side of the plane the mesh may touch.
-    lowest = box[0, axis] if up_v[axis] > 0 else box[1, axis]
-    pts = grown[0] + rng.random((count, 3)) * (grown[1] - grown[0])
-    pts[:, axis] = lowest + up_v[axis] * 1e-4 * diag
-    out["ground"] = (pts, np.tile(up_v, (count, 1)))
+    out["ground"] = _ground_points(mesh, up, count, rng, eps)
 
     # Surface: area-weighted points on faces, pushed off along the face normal.
     tri = mesh.triangles
@@ -248,6 +241,28 @@ def make_receivers(mesh: Mesh, up: str, count: int, seed: int = 0,
         raise MeshError(f"{mesh.name}: could not find {count} points outside the mesh in its grown box")
     out["air"] = (np.concatenate(kept_p)[:count], np.concatenate(kept_n)[:count])
     return out
+
+
+def _ground_points(mesh: Mesh, up: str, count: int, rng: np.random.Generator,
+                   eps: float) -> tuple[np.ndarray, np.ndarray]:
+    # Ground: the plane through the model's lowest point along up, over the grown footprint.
+    # A tiny lift keeps the points on the open side of the plane the mesh may touch.
+    box = mesh.bounds
+    diag = float(np.linalg.norm(box[1] - box[0]))
+    grown = grown_bounds(box[0], box[1], eps)
+    up_v = parse_up(up)
+    axis = int(np.argmax(np.abs(up_v)))
+    lowest = box[0, axis] if up_v[axis] > 0 else box[1, axis]
+    pts = grown[0] + rng.random((count, 3)) * (grown[1] - grown[0])
+    pts[:, axis] = lowest + up_v[axis] * 1e-4 * diag
+    return pts, np.tile(up_v, (count, 1))
+
+
+def ground_receivers(mesh: Mesh, up: str, count: int, seed: int = 0,
+                     eps: float = DEFAULT_EPS) -> tuple[np.ndarray, np.ndarray]:
+    """The ``ground`` receivers of :func:`make_receivers` alone (the same points for the same
+    seed), without the costlier surface and air classes."""
+    return _ground_points(mesh, up, count, np.random.default_rng(seed), eps)
 
 
 #: Surface receivers sit this fraction of the mesh box diagonal off their face.
@@ -319,3 +334,155 @@ def ground_truth(mesh: Mesh, up: str, count: int = 1000, rays: int = 512, seed: 
 
 #: Ray origins move this fraction of the mesh box diagonal along the normal (self-hit guard).
 RAY_ORIGIN_OFFSET = 1e-5
+
+
+# -- first bounce ------------------------------------------------------------------------------
+#: Version of the first-bounce sampling code; part of its cache key.
+BOUNCE_VERSION = 1
+
+
+@dataclass
+class BounceTruth:
+    """One-bounce light from a Lambertian model at receivers, per unit albedo and light.
+
+    Radiometry. A ray from receiver ``p`` (unit normal ``n``) along ``w`` that ends on the model
+    at ``q`` (normal ``m`` on the side it meets) brings the radiance ``L(q) = (rho / pi) E(q)`` of
+    a Lambertian surface of albedo ``rho``, where ``E(q) = E_sun max(0, m.l) S(q) + E_sky V(q)``:
+    ``S`` is 1 where a shadow ray from ``q`` toward the light escapes, and ``V(q)`` the fraction
+    of ``q``'s cosine-weighted hemisphere that reaches the sky (not blocked by the model, and above
+    the ground plane, which blocks everything below ``p``'s horizon). With cosine-weighted rays
+    (pdf ``max(0, n.w) / pi``) the irradiance ``integral of L max(0, n.w) dw`` is estimated by
+    ``pi * mean(L)``, so the one-bounce irradiance at ``p`` is
+
+        E_bounce = rho * (E_sun * sun + E_sky * sky),
+        sun = mean over rays of [hit] max(0, m.l) S(q),   sky = mean of [hit] V(q),
+
+    and ``occlusion = mean of [hit]`` is the AO term. ``E_sun`` is the light's irradiance on a
+    surface facing it, ``E_sky`` the sky's on an open upward surface (``pi`` times its radiance).
+    The ground's own reflected light (a second bounce) is left out.
+
+    ``points``, ``normals`` (N, 3); ``occlusion``, ``sun``, ``sky`` (N,) and their standard
+    errors (from two independent stratified halves of the rays).
+    """
+
+    points: np.ndarray
+    normals: np.ndarray
+    occlusion: np.ndarray
+    sun: np.ndarray
+    sky: np.ndarray
+    sun_stderr: np.ndarray
+    sky_stderr: np.ndarray
+
+    def indirect(self, albedo: float, sun_irradiance: float, sky_irradiance: float) -> np.ndarray:
+        """The receivers' indirect irradiance (N,): the open sky plus the model's first bounce,
+        ``E_sky (1 - occlusion) + albedo (E_sun sun + E_sky sky)``."""
+        return sky_irradiance * (1.0 - self.occlusion) + self.bounce(albedo, sun_irradiance, sky_irradiance)
+
+    def bounce(self, albedo: float, sun_irradiance: float, sky_irradiance: float) -> np.ndarray:
+        """The first bounce alone (N,): ``albedo (E_sun sun + E_sky sky)``."""
+        return albedo * (sun_irradiance * self.sun + sky_irradiance * self.sky)
+
+
+def _first_hits(intersector, origins: np.ndarray, directions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Triangle index (N,) of each ray's first hit (-1: none) and its distance (N,)."""
+    tri, ray, where = intersector.intersects_id(origins, directions, multiple_hits=False, return_locations=True)
+    index = np.full(len(origins), -1, dtype=np.int64)
+    dist = np.full(len(origins), np.inf)
+    index[ray] = tri
+    dist[ray] = np.einsum("ij,ij->i", where - origins[ray], directions[ray])
+    return index, dist
+
+
+def first_bounce(intersector, mesh: Mesh, points: np.ndarray, normals: np.ndarray, light: np.ndarray,
+                 up: np.ndarray, rays: int = 512, sky_rays: int = 4, seed: int = 0,
+                 origin_offset: float = 0.0) -> BounceTruth:
+    """Monte-Carlo one-bounce light (see :class:`BounceTruth`) at ``points`` with unit
+    ``normals``; ``light`` (3,) toward the key light and ``up`` (3,) the sky's up, unit, mesh
+    coordinates. ``rays`` per receiver (even), ``sky_rays`` cosine-weighted rays from each hit
+    for ``V(q)``; ``origin_offset`` (mesh units) lifts receivers' ray origins off their surface.
+    Rays leaving a hit start ``RAY_ORIGIN_OFFSET`` times the mesh's box diagonal off it, on the
+    side the ray met. Surfaces are two-sided: a hit is lit on the side the ray meets."""
+    if rays < 2 or rays % 2:
+        raise AogpuError(f"rays per receiver must be an even number >= 2, got {rays}")
+    if sky_rays < 1:
+        raise AogpuError(f"sky rays per hit must be >= 1, got {sky_rays}")
+    light = np.asarray(light, np.float64) / np.linalg.norm(light)
+    up = np.asarray(up, np.float64) / np.linalg.norm(up)
+    if not light @ up > 0.0:
+        raise AogpuError("the key light must be above the ground plane (light . up > 0)")
+    points = np.asarray(points, np.float64)
+    normals = np.asarray(normals, np.float64)
+    face_n = face_normals(mesh)
+    hit_offset = RAY_ORIGIN_OFFSET * float(np.linalg.norm(mesh.bounds[1] - mesh.bounds[0]))
+    half = rays // 2
+    n_u = int(math.floor(math.sqrt(half)))
+    while half % n_u:
+        n_u -= 1
+    n_v = half // n_u
+    rng = np.random.default_rng(seed)
+    n = len(points)
+    halves = []
+    for _ in range(2):
+        dirs = stratified_cosine_directions(normals, n_u, n_v, rng).reshape(-1, 3)
+        origins = np.repeat(points + origin_offset * normals, half, axis=0)
+        tri, dist = _first_hits(intersector, origins, dirs)
+        hit = tri >= 0
+        sun = np.zeros(len(dirs))
+        sky = np.zeros(len(dirs))
+        if hit.any():
+            d = dirs[hit]
+            m = face_n[tri[hit]]
+            m = m * np.where(np.einsum("ij,ij->i", m, d) > 0.0, -1.0, 1.0)[:, None]  # the side met
+            q = origins[hit] + dist[hit, None] * d + hit_offset * m
+            cos_l = m @ light
+            lit = cos_l > 0.0
+            shadowed = np.zeros(len(q), bool)
+            if lit.any():
+                shadowed[lit] = any_hit(intersector, q[lit], np.tile(light, (int(lit.sum()), 1)))
+            sun[hit] = np.where(lit & ~shadowed, cos_l, 0.0)
+            sky_dirs = stratified_cosine_directions(m, 1, sky_rays, rng).reshape(-1, 3)
+            q_rep = np.repeat(q, sky_rays, axis=0)
+            above = sky_dirs @ up > 0.0
+            open_sky = np.zeros(len(sky_dirs), bool)
+            if above.any():
+                open_sky[above] = ~any_hit(intersector, q_rep[above], sky_dirs[above])
+            sky[hit] = open_sky.reshape(-1, sky_rays).mean(axis=1)
+        halves.append((hit.reshape(n, half).mean(axis=1), sun.reshape(n, half).mean(axis=1),
+                       sky.reshape(n, half).mean(axis=1)))
+    (o0, s0, k0), (o1, s1, k1) = halves
+    return BounceTruth(points, normals, 0.5 * (o0 + o1), 0.5 * (s0 + s1), 0.5 * (k0 + k1),
+                       0.5 * np.abs(s0 - s1), 0.5 * np.abs(k0 - k1))
+
+
+def bounce_ground_truth(mesh: Mesh, up: str, light: np.ndarray, count: int = 1000, rays: int = 512,
+                        sky_rays: int = 4, seed: int = 0, eps: float = DEFAULT_EPS,
+                        cache: Optional[Path] = None, use_cache: bool = True) -> tuple[BounceTruth, bool]:
+    """:func:`first_bounce` at ``mesh``'s ground receivers (:func:`ground_receivers`), ``light``
+    (3,) in mesh coordinates; from the on-disk cache when the key matches. Returns the truth
+    and whether it came from the cache."""
+    light = np.asarray(light, np.float64)
+    settings = {"version": BOUNCE_VERSION, "mesh_sha256": mesh.digest, "up": up, "count": int(count),
+                "rays": int(rays), "sky_rays": int(sky_rays), "seed": int(seed), "eps": float(eps),
+                "light": [float(v) for v in light / np.linalg.norm(light)],
+                "ray_origin_offset": RAY_ORIGIN_OFFSET}
+    key = hashlib.sha256(json.dumps(settings, sort_keys=True).encode()).hexdigest()[:24]
+    path = (cache or cache_dir()) / f"bounce-{key}.npz"
+    names = ("points", "normals", "occlusion", "sun", "sky", "sun_stderr", "sky_stderr")
+    if use_cache and path.is_file():
+        try:
+            with np.load(path, allow_pickle=False) as z:
+                return BounceTruth(*(z[k] for k in names)), True
+        except (OSError, ValueError, KeyError):
+            pass  # a damaged cache entry is recomputed and replaced
+    points, normals = ground_receivers(mesh, up, count, seed, eps)
+    diag = float(np.linalg.norm(mesh.bounds[1] - mesh.bounds[0]))
+    truth = first_bounce(embree_intersector(mesh), mesh, points, normals, light, parse_up(up), rays, sky_rays,
+                         seed=seed * 101 + 7, origin_offset=RAY_ORIGIN_OFFSET * diag)
+    if use_cache:
+        try:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            with atomic_path(path, suffix=".npz") as tmp:
+                np.savez_compressed(tmp, **{k: getattr(truth, k) for k in names})
+        except (OSError, AogpuError):
+            pass  # an unwritable cache only costs recomputation
+    return truth, False

@@ -69,7 +69,7 @@ def test_bounce_is_occlusion_times_albedo_times_light():
         got = evaluate.volume_bounce_local(data, uvw, n, UP, UP, 0.5, 2.0, 1.0, lobe=lobe)[0]
         f = evaluate.bounce_sun_lobe(-1.0, lobe)
         g = evaluate.bounce_sky_lobe(-1.0, lobe)
-        np.testing.assert_allclose(got, 0.5 * occ * (2.0 * f + 1.0 * g), atol=1e-12)
+        np.testing.assert_allclose(got, 0.5 * occ * (2.0 * f + 1.0 * g * (1.0 - occ)), atol=1e-12)
     lit_below = evaluate.volume_bounce_local(data, uvw, n, -UP, UP, 0.5, 2.0, 0.0, lobe="clamped")[0]
     np.testing.assert_allclose(lit_below, 0.5 * occ * 2.0, atol=1e-12)
     # Outside the volume: nothing.

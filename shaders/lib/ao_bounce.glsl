@@ -23,23 +23,28 @@
 // Lambertian reflectance rho, q sends radiance L(q) = (rho / pi) E(q), E(q) its irradiance. So
 //   E_bounce(p) = integral over O of L(q(w)) max(0, n.w) dw = rho * occ * <E(q)>,
 // with occ = (1/pi) integral over O of max(0, n.w) dw, exactly the AO term the library returns,
-// and <E(q)> the mean of E(q) over O weighted by the same cosine. Without shadows,
-//   E(q) = E_sun max(0, m.l) + E_sky (1 + m.up) / 2
-// (the second is the sky hemisphere above the ground plane seen by a surface of normal m).
-// The volume knows the direction D toward the occluders, so the side of the model that faces
-// the receiver has normals around v = -D. Two models of that side:
-//   AO_BOUNCE_LOBE_CLAMPED: one flat face of normal v: f = max(0, v.l), g = (1 + v.up) / 2;
-//   AO_BOUNCE_LOBE_SPHERE:  the visible half of a sphere: a ray from p meets a normal m with
-//     density max(0, m.v) / pi (projected area), so
+// and <E(q)> the mean of E(q) over O weighted by the same cosine. Without the model's shadow
+// on itself,
+//   E(q) = E_sun max(0, m.l) + E_sky V(q) (1 + m.up) / 2,
+// (1 + m.up) / 2 being the sky hemisphere above the ground plane seen by a surface of normal m,
+// and V(q) the part of it the model itself leaves. The points p sees lie in the same pocket
+// of the model as p, so V(q) ~ 1 - occ: the sky bounce then vanishes where the model
+// encloses the receiver (occ = 1), as it must. The volume knows the direction D toward the
+// occluders, so the side of the model facing the receiver has normals around v = -D. Two
+// models of that side (AO_BOUNCE_LOBE):
+//   AO_BOUNCE_LOBE_SPHERE (default): the visible half of a sphere: a ray from p meets a normal
+//     m with density max(0, m.v) / pi (projected area), so
 //       f = (1/pi) integral max(0, m.v) max(0, m.l) dm = 2 / (3 pi) (sin a + (pi - a) cos a),
 //     a = angle(v, l): the phase law of a Lambertian sphere (2/3 facing the light, 2/(3 pi)
 //     side-on, 0 from behind), and, since that density has mean normal (2/3) v,
-//       g = (1 + (2/3) v.up) / 2.
-// Where trilinear filtering mixed directions (directionality |xyz| / w < 1) both are blended
-// toward their means over all v: 1/4 for f (either lobe) and 1/2 for g, as the AO term blends
-// its cap toward w. Left out (first order): the model's shadow on itself, its own occlusion of
-// the sky, and light the ground sends back up. BENCHMARKS.md measures both lobes against
-// Embree ground truth that includes all of those (aogpu bench bounce).
+//       g = (1 + (2/3) v.up) / 2;
+//   AO_BOUNCE_LOBE_CLAMPED: one flat face of normal v: f = max(0, v.l), g = (1 + v.up) / 2.
+// E_bounce = rho * occ * (E_sun * f + E_sky * g * (1 - occ)).
+// Where trilinear filtering mixed directions (directionality |xyz| / w < 1) f and g are blended
+// toward their means over all v, 1/4 for f (either lobe) and 1/2 for g, as the AO term blends
+// its cap toward w. Left out (first order): the model's shadow on itself and the light the
+// ground sends back up. Against Embree ground truth that has all of it (aogpu bench bounce,
+// BENCHMARKS.md) the sphere lobe leaves less error than the flat face on the shared meshes.
 #ifndef AOGPU_AO_BOUNCE_GLSL
 #define AOGPU_AO_BOUNCE_GLSL
 
@@ -107,7 +112,7 @@ vec3 aoVolumeBounceLocal(sampler3D volume, vec3 uvw, vec3 objectNormal, vec3 obj
     vec4 dsa = texture(volume, uvw + aoNormalOffset(objectNormal, size));
     float occlusion = fade * aoDirectedOcclusion(dsa, objectNormal);
     vec2 lobes = aoDirectedBounceLobes(dsa, objectLight, objectUp);
-    return albedo * occlusion * (lightColor * lobes.x + skyColor * lobes.y);
+    return albedo * occlusion * (lightColor * lobes.x + skyColor * (lobes.y * (1.0 - occlusion)));
 }
 
 // The engine entry point (see the top of this file). Directions go into object space by the
