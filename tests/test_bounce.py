@@ -300,3 +300,96 @@ def test_albedo_is_validated_and_in_the_key():
     assert BakeOptions.from_args(args).albedo == (0.8, 0.1, 0.0)
     args = build_parser().parse_args(["bake", "m.obj", "--albedo", "0.3"])
     assert BakeOptions.from_args(args).albedo == (0.3, 0.3, 0.3)
+
+
+# -- the first-bounce ground truth ---------------------------------------------------------------
+def _rect_form_factor(x0, x1, y0, y1, h):
+    """Point-to-parallel-rectangle form factor: a receiver at the origin facing +z, the
+    rectangle [x0, x1] x [y0, y1] at height h (sums of the corner formula, signed)."""
+    def corner(x, y):
+        sx, sy = np.sign(x), np.sign(y)
+        x, y = abs(x) / h, abs(y) / h
+        return sx * sy * (x / np.sqrt(1 + x * x) * np.arctan(y / np.sqrt(1 + x * x))
+                          + y / np.sqrt(1 + y * y) * np.arctan(x / np.sqrt(1 + y * y))) / (2 * np.pi)
+    return corner(x1, y1) - corner(x0, y1) - corner(x1, y0) + corner(x0, y0)
+
+
+def _plates(*rects):
+    """Horizontal plates (x0, x1, y0, y1, z), two triangles each, as one mesh."""
+    from aogpu.mesh import load_mesh
+
+    v, f = [], []
+    for x0, x1, y0, y1, z in rects:
+        k = len(v)
+        v += [[x0, y0, z], [x1, y0, z], [x1, y1, z], [x0, y1, z]]
+        f += [[k, k + 1, k + 2], [k, k + 2, k + 3]]
+    return load_mesh((np.array(v, float), np.array(f)))
+
+
+def test_first_bounce_of_a_lit_plate_is_its_form_factor_times_the_cosine():
+    from aogpu import groundtruth as gt
+
+    mesh = _plates((-1, 1, -1, 1, 1.0))
+    form_factor = _rect_form_factor(-1, 1, -1, 1, 1.0)                # 0.554
+    points, normals = np.zeros((40, 3)), np.tile([0.0, 0.0, 1.0], (40, 1))
+    hits = gt.embree_intersector(mesh)
+    light = np.array([0.6, 0.0, -0.8])                                # lights the underside at 0.8
+    # Sky "below" (up = -z): the underside's whole hemisphere is open sky, so sky = occlusion.
+    t = gt.first_bounce(hits, mesh, points, normals, light, np.array([0.0, 0.0, -1.0]), rays=512, seed=3)
+    assert t.occlusion.mean() == pytest.approx(form_factor, abs=0.01)
+    assert t.sun.mean() == pytest.approx(0.8 * form_factor, abs=0.01)
+    assert t.sky.mean() == pytest.approx(form_factor, abs=0.01)
+    assert 0 < t.sun_stderr.mean() < 0.02
+    # Sky above and light above: the underside sees neither (the ground blocks its sky).
+    t = gt.first_bounce(hits, mesh, points, normals, -light, np.array([0.0, 0.0, 1.0]), rays=64, seed=3)
+    assert t.sun.max() == 0.0 and t.sky.max() == 0.0 and t.occlusion.mean() > 0.4
+    np.testing.assert_allclose(t.bounce(0.5, 2.0, 1.0), 0.0)
+    np.testing.assert_allclose(t.indirect(0.5, 2.0, 1.0), 1.0 - t.occlusion)
+
+
+def test_first_bounce_shadow_rays_see_a_blocker():
+    from aogpu import groundtruth as gt
+
+    # A blocker at z = 0.5 for x >= 0.6 shadows the plate where x >= 0.225 (the shadow ray along
+    # (0.6, 0, -0.8) drops 0.5 in z over 0.375 in x); the receiver also sees the blocker's lit
+    # underside directly (x / z >= 1.2, beside the plate's x / z <= 1).
+    mesh = _plates((-1, 1, -1, 1, 1.0), (0.6, 10, -10, 10, 0.5))
+    lit_plate = _rect_form_factor(-1, 0.225, -1, 1, 1.0)
+    blocker = _rect_form_factor(0.6, 10, -10, 10, 0.5)
+    points, normals = np.zeros((40, 3)), np.tile([0.0, 0.0, 1.0], (40, 1))
+    t = gt.first_bounce(gt.embree_intersector(mesh), mesh, points, normals, np.array([0.6, 0.0, -0.8]),
+                        np.array([0.0, 0.0, -1.0]), rays=512, seed=5)
+    assert t.sun.mean() == pytest.approx(0.8 * (lit_plate + blocker), abs=0.01)
+    assert t.occlusion.mean() == pytest.approx(_rect_form_factor(-1, 1, -1, 1, 1.0) + blocker, abs=0.01)
+
+
+def test_first_bounce_refuses_bad_settings():
+    from aogpu import AogpuError, groundtruth as gt
+
+    mesh = _plates((-1, 1, -1, 1, 1.0))
+    hits = gt.embree_intersector(mesh)
+    p, n = np.zeros((2, 3)), np.tile([0.0, 0.0, 1.0], (2, 1))
+    with pytest.raises(AogpuError, match="above the ground"):
+        gt.first_bounce(hits, mesh, p, n, np.array([0.0, 0.0, -1.0]), np.array([0.0, 0.0, 1.0]))
+    with pytest.raises(AogpuError, match="even number"):
+        gt.first_bounce(hits, mesh, p, n, np.array([0.0, 0.0, 1.0]), np.array([0.0, 0.0, 1.0]), rays=7)
+
+
+def test_bounce_ground_truth_is_cached_and_the_bench_prints_its_table(tmp_path, shared_meshes):
+    from aogpu import groundtruth as gt
+    from aogpu.bench.bounce import mesh_light, run, to_markdown
+    from aogpu.mesh import load_mesh
+
+    mesh = load_mesh(shared_meshes / "spot.obj")
+    light = mesh_light("+y")
+    first, cached = gt.bounce_ground_truth(mesh, "+y", light, 50, 32, cache=tmp_path)
+    again, cached_again = gt.bounce_ground_truth(mesh, "+y", light, 50, 32, cache=tmp_path)
+    assert not cached and cached_again
+    np.testing.assert_array_equal(first.sun, again.sun)
+    points, _ = gt.make_receivers(mesh, "+y", 50)["ground"]
+    np.testing.assert_array_equal(first.points, points)       # the accuracy bench's ground receivers
+    assert first.occlusion.max() > 0.3 and first.sky.max() > 0.0
+    rows, renderer = run([shared_meshes / "spot.obj"], resolution=8, receivers=50, rays=32, use_cache=False)
+    text = to_markdown(rows, renderer, 8, 50, 32, 0.5)
+    assert renderer in text and "| spot |" in text and "sphere" in text
+    assert rows[0]["no_bounce"] > 0 and rows[0]["zero_bounce_only"] > rows[0]["truth_noise"]
