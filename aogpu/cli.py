@@ -142,6 +142,27 @@ def _write_figure(mesh, volume, ctx, args, out: Path) -> tuple[str, float]:
     return up, seconds
 
 
+def _write_bounce_figure(mesh, volume, ctx, args, out: Path) -> tuple[str, float]:
+    """``render --bounce``: the scene without and with the first bounce, and the bounce light.
+    The model is drawn in the volume's albedo when the bake had one (``--albedo`` or the
+    mesh's colours), else in the renderer's default colour."""
+    import time
+
+    from .render.figure import View, bounce_figure
+    from .render.renderer import Renderer
+
+    view = View(azimuth=args.azimuth, elevation=args.elevation, distance=args.distance,
+                fov_y=args.fov, up=args.up)
+    albedo = volume.albedo if volume.settings.get("albedo_source", "default") != "default" else None
+    start = time.perf_counter()
+    with Renderer(args.size, ctx) as renderer:
+        image, up = bounce_figure(mesh, volume, renderer, view, albedo, form_factor=args.form_factor,
+                                  labels=not args.no_labels)
+    seconds = time.perf_counter() - start
+    _save_png(image, out)
+    return up, seconds
+
+
 def cmd_demo(args: argparse.Namespace) -> int:
     from .bake import bake
     from .gl.context import Context
@@ -187,7 +208,10 @@ def cmd_render(args: argparse.Namespace) -> int:
     else:
         volume = bake(mesh, BakeOptions.from_args(args), context=ctx)
         baked = f"bake {volume.timings['total'] * 1e3:.1f} ms"
-    up, seconds = _write_figure(mesh, volume, ctx, args, out)
+    if args.bounce:
+        up, seconds = _write_bounce_figure(mesh, volume, ctx, args, out)
+    else:
+        up, seconds = _write_figure(mesh, volume, ctx, args, out)
     nx, ny, nz = volume.resolution
     print(f"{Path(args.mesh).name}: {len(mesh.faces)} faces, {nx}x{ny}x{nz}, up {up} | {baked} "
           f"| figure {seconds * 1e3:.0f} ms | {ctx.renderer} -> {out}")
@@ -382,8 +406,10 @@ def build_parser() -> argparse.ArgumentParser:
                                       "term, scene without and with AO")
     p.add_argument("mesh", help="mesh file (OBJ, PLY, STL, OFF, GLB/glTF)")
     p.add_argument("-o", "--out", required=True, help="output PNG")
-    BakeOptions.add_arguments(p, ("resolution", "two_sided", "combine", "exclude_self"))
+    BakeOptions.add_arguments(p, ("resolution", "two_sided", "combine", "exclude_self", "albedo"))
     p.add_argument("--volume", default=None, metavar="NPZ", help="use a volume saved by aogpu bake instead of baking")
+    p.add_argument("--bounce", action="store_true",
+                   help="draw the first bounce instead: the scene with AO, with AO + bounce, and the bounce light")
     _add_view_options(p)
     p.set_defaults(func=cmd_render)
     _add_view_command(sub)

@@ -393,3 +393,53 @@ def test_bounce_ground_truth_is_cached_and_the_bench_prints_its_table(tmp_path, 
     text = to_markdown(rows, renderer, 8, 50, 32, 0.5)
     assert renderer in text and "| spot |" in text and "sphere" in text
     assert rows[0]["no_bounce"] > 0 and rows[0]["zero_bounce_only"] > rows[0]["truth_noise"]
+
+
+# -- the renderer: --bounce and Renderer(bounce=True) ---------------------------------------------
+def test_renderer_bounce_matches_the_numpy_mirror_and_tints_the_ground(ctx):
+    import aogpu
+    from aogpu.render.renderer import Renderer
+    from aogpu.render.scene import Ground, Scene, SceneObject, placement
+    from aogpu.render.transforms import rotation, translation
+    from conftest import mesh_path
+    from test_render import ground_scene
+
+    mesh = aogpu.load_mesh(mesh_path("teapot"))
+    volume = aogpu.bake(mesh, 16, context=ctx)
+    red = SceneObject(mesh, volume, translation((0.3, 0.0, -0.2)) @ rotation((0, 1, 0), 30) @ placement(mesh, "y"),
+                      albedo=(0.9, 0.1, 0.05))
+    scene = ground_scene(red, half=4.0)
+    scene.objects[0].albedo = red.albedo
+    with Renderer((128, 96), ctx) as r:
+        light = r.render(scene, output="bounce", bounce=True)[..., :3]
+        world = r.render(scene, output="data")[..., 1:].reshape(-1, 3)
+        plain = r.render(scene)
+        bounced = r.render(scene, bounce=True)
+        with pytest.raises(aogpu.SceneError, match="bounce=True"):
+            r.render(scene, output="bounce")
+    lights = scene.lights
+    o = scene.objects[0]
+    want = evaluate.volume_bounce_world(o.volume.data, o.world_to_volume(), world, np.tile([0, 1.0, 0], (len(world), 1)),
+                                        lights.direction(), (0, 1.0, 0), o.albedo, lights.key_color, lights.ambient)
+    assert (want[:, 0] > 1e-3).sum() > 500
+    np.testing.assert_allclose(light.reshape(-1, 3), want, atol=1e-4)
+    # The ground under the red model turns red: more red added than green or blue.
+    added = (bounced - plain)[..., :3].reshape(-1, 3)
+    assert added.min() >= 0.0 and added[:, 0].max() > 0.02
+    assert added[:, 0].sum() > 5 * added[:, 1].sum() and added[:, 0].sum() > 5 * added[:, 2].sum()
+
+
+def test_cli_render_bounce_writes_three_panels(tmp_path, capsys):
+    from PIL import Image
+
+    from aogpu.cli import main
+    from conftest import mesh_path
+
+    out = tmp_path / "bounce.png"
+    rc = main(["render", str(mesh_path("spot")), "-o", str(out), "-r", "16", "--size", "96x72", "--bounce",
+               "--albedo", "0.9,0.1,0.05", "--no-labels"])
+    assert rc == 0 and str(out) in capsys.readouterr().out
+    image = np.asarray(Image.open(out).convert("RGB")).astype(int)
+    assert image.shape[0] == 72 and image.shape[1] >= 3 * 96
+    panel = image[:, 2 * image.shape[1] // 3 + 4:]                  # the bounce light: red
+    assert panel[..., 0].sum() > 3 * panel[..., 1].sum()

@@ -172,3 +172,35 @@ def figure(mesh: Mesh, volume: AOVolume, renderer: Renderer, view: View = View()
         for i, text in enumerate(PANELS):
             draw.text((i * (width + gap) + 6, 4), text, fill=(40, 40, 40), font=font)
     return canvas, up
+
+
+BOUNCE_PANELS = ("with AO", "with AO + bounce", "bounce light")
+
+
+def bounce_figure(mesh: Mesh, volume: AOVolume, renderer: Renderer, view: View = View(),
+                  albedo: Optional[tuple] = None, form_factor: str = "exact", labels: bool = True,
+                  bounce_gain: float = 4.0) -> tuple[Image.Image, str]:
+    """The same scene without and with the first bounce, and the bounce light alone (times
+    ``bounce_gain``, linear), each ``renderer.size``; the model drawn (and reflecting)
+    with ``albedo`` (linear RGB; None: the renderer's default). Returns the image and the up axis."""
+    scene, up = standard_scene(mesh, volume, view, renderer.size[0] / renderer.size[1])
+    if albedo is not None:
+        scene.objects[0].albedo = tuple(float(v) for v in albedo)
+    light = renderer.render(scene, output="bounce", form_factor=form_factor, bounce=True)[..., :3]
+    panels = [
+        to_uint8(renderer.render(scene, ao=True, form_factor=form_factor)),
+        to_uint8(renderer.render(scene, ao=True, form_factor=form_factor, bounce=True)),
+        to_uint8(np.clip(light * bounce_gain, 0.0, 1.0)),
+    ]
+    width, height = renderer.size
+    gap = max(2, width // 80)
+    canvas = Image.new("RGB", (len(panels) * width + (len(panels) - 1) * gap, height), (255, 255, 255))
+    for i, panel in enumerate(panels):
+        canvas.paste(Image.fromarray(panel), (i * (width + gap), 0))
+    if labels:
+        draw = ImageDraw.Draw(canvas)
+        font = ImageFont.load_default(size=max(10, height // 18))
+        names = BOUNCE_PANELS[:2] + (f"{BOUNCE_PANELS[2]} x{bounce_gain:g}",)
+        for i, text in enumerate(names):
+            draw.text((i * (width + gap) + 6, 4), text, fill=(40, 40, 40) if i < 2 else (220, 220, 220), font=font)
+    return canvas, up

@@ -26,7 +26,7 @@ from .scene import Scene
 from .transforms import gl_bytes, similarity_scale
 
 #: Output modes of ``shaders/render/scene.frag`` (``RENDER_OUTPUT``), by name.
-OUTPUTS = ("shaded", "ao", "data")
+OUTPUTS = ("shaded", "ao", "data", "bounce")
 
 #: Most volumes one draw evaluates (texture units stay well under GL's minimum of 16).
 MAX_VOLUMES = 8
@@ -108,28 +108,36 @@ class Renderer:
             tex.release()
         self._keys_by_id.pop(id(volume.data), None)
 
-    def program(self, n_volumes: int, output: str = "shaded", form_factor: str = "exact") -> moderngl.Program:
-        """The compiled scene program for ``n_volumes`` volumes (0 = the plain pass)."""
+    def program(self, n_volumes: int, output: str = "shaded", form_factor: str = "exact",
+                bounce: bool = False) -> moderngl.Program:
+        """The compiled scene program for ``n_volumes`` volumes (0 = the plain pass);
+        ``bounce`` adds each volume's first bounce (``lib/ao_bounce.glsl``) to the ambient light."""
         if output not in OUTPUTS:
             raise SceneError(f"output must be one of {', '.join(OUTPUTS)}, not {output!r}")
         if form_factor not in FORM_FACTORS:
             raise SceneError(f"form factor must be one of {', '.join(FORM_FACTORS)}, not {form_factor!r}")
         defines = {"AO_VOLUMES": n_volumes, "RENDER_OUTPUT": OUTPUTS.index(output),
                    "AO_FORM_FACTOR": FORM_FACTORS.index(form_factor)}
+        if bounce:
+            defines["AO_BOUNCE"] = 1
         return self.ctx.program("render/scene.vert", "render/scene.frag", defines=defines)
 
     # -- drawing -----------------------------------------------------------------------------
     def draw(self, scene: Scene, ao: bool = True, output: str = "shaded", form_factor: str = "exact",
              ao_strength: float = 1.0, target: Optional[moderngl.Framebuffer] = None,
-             viewport: Optional[tuple[int, int, int, int]] = None) -> None:
+             viewport: Optional[tuple[int, int, int, int]] = None, bounce: bool = False) -> None:
         """Draw ``scene`` into the framebuffer (no readback). ``ao=False`` uses the plain pass:
-        the same shading with no AO code compiled in. ``target`` draws into another
+        the same shading with no AO code compiled in. ``bounce=True`` adds the light each
+        object with a volume reflects onto what its volume covers (its own ``albedo``, the key
+        light and the ambient sky; world +y up), to the ambient term. ``target`` draws into another
         framebuffer instead (a window's), within ``viewport`` = (x, y, width, height) pixels
         (default: all of ``target``); only that rectangle is cleared."""
         volumes = scene.volumes if ao else []
         if len(volumes) > MAX_VOLUMES:
             raise SceneError(f"at most {MAX_VOLUMES} AO volumes per scene, got {len(volumes)}")
-        prog = self.program(len(volumes), output, form_factor)
+        if output == "bounce" and not bounce:
+            raise SceneError("output='bounce' needs bounce=True")
+        prog = self.program(len(volumes), output, form_factor, bounce=bounce and bool(volumes))
         gl = self.ctx.gl
         fbo = self.fbo if target is None else target
         if viewport is None:
@@ -154,6 +162,9 @@ class Renderer:
                 self._texture(obj.volume).use(unit)
             self._set(prog, "u_volume", np.arange(len(volumes), dtype="i4").tobytes())
             self._set(prog, "u_worldToVolume", b"".join(gl_bytes(o.world_to_volume()) for o in volumes))
+            if bounce:
+                self._set(prog, "u_volumeAlbedo", np.array([o.albedo for o in volumes], "f4").tobytes())
+                self._set(prog, "u_up", (0.0, 1.0, 0.0))
 
         draws = []
         if scene.ground is not None:
@@ -194,10 +205,11 @@ class Renderer:
         return np.frombuffer(raw, dtype=np.float32).reshape(height, width, 4)[::-1].copy()
 
     def render(self, scene: Scene, ao: bool = True, output: str = "shaded", form_factor: str = "exact",
-               ao_strength: float = 1.0) -> np.ndarray:
+               ao_strength: float = 1.0, bounce: bool = False) -> np.ndarray:
         """Draw and read back: (H, W, 4) float32 (``shaded``/``ao``: display values in [0, 1];
-        ``data``: occlusion and world x, y, z per pixel, 0 where nothing was drawn)."""
-        self.draw(scene, ao=ao, output=output, form_factor=form_factor, ao_strength=ao_strength)
+        ``data``: occlusion and world x, y, z per pixel, 0 where nothing was drawn; ``bounce``
+        (with ``bounce=True``): the first bounce's linear irradiance)."""
+        self.draw(scene, ao=ao, output=output, form_factor=form_factor, ao_strength=ao_strength, bounce=bounce)
         return self.read()
 
     def time_draw(self, scene: Scene, runs: int = 9, **kwargs) -> list[float]:

@@ -8,9 +8,17 @@
 //   RENDER_OUTPUT   0 shaded colour (display-encoded, gamma 2.2)
 //                   1 the AO term 1 - occlusion as grey (linear)
 //                   2 data: (occlusion, world x, y, z) as floats, for tests
+//                   3 the first bounce's irradiance (linear RGB), AO_BOUNCE only
 //   AO_FORM_FACTOR  passed on to the library (exact or fast)
+//   AO_BOUNCE       1: add each volume's first bounce (lib/ao_bounce.glsl) to the ambient light
 
 #include "lib/ao_volume.glsl"
+#ifndef AO_BOUNCE
+#define AO_BOUNCE 0
+#endif
+#if AO_BOUNCE
+#include "lib/ao_bounce.glsl"
+#endif
 
 #ifndef AO_VOLUMES
 #define AO_VOLUMES 0
@@ -31,6 +39,10 @@ uniform float u_aoStrength;     // 1: full AO term, 0: none
 #if AO_VOLUMES > 0
 uniform sampler3D u_volume[AO_VOLUMES];
 uniform mat4 u_worldToVolume[AO_VOLUMES];
+#if AO_BOUNCE
+uniform vec3 u_volumeAlbedo[AO_VOLUMES];   // each volume's model reflectance, linear RGB
+uniform vec3 u_up;                         // world up: the sky is the hemisphere above the ground
+#endif
 #endif
 
 out vec4 out_color;
@@ -49,12 +61,22 @@ void main()
 #endif
     float occlusion = 1.0 - visibility;
 
+    // The light the models reflect where they block the sky (one bounce, summed over volumes).
+    vec3 bounce = vec3(0.0);
+#if AO_VOLUMES > 0 && AO_BOUNCE
+    for (int i = 0; i < AO_VOLUMES; ++i)
+        bounce += aoVolumeBounce(u_volume[i], u_worldToVolume[i], v_worldPos, n, u_keyDirection, u_up,
+                                 u_volumeAlbedo[i], u_keyColor, u_ambient);
+#endif
+
 #if RENDER_OUTPUT == 2
     out_color = vec4(occlusion, v_worldPos);
 #elif RENDER_OUTPUT == 1
     out_color = vec4(vec3(visibility), 1.0);
+#elif RENDER_OUTPUT == 3
+    out_color = vec4(bounce, 1.0);
 #else
-    vec3 ambient = u_ambient * (1.0 - u_aoStrength * occlusion);
+    vec3 ambient = u_ambient * (1.0 - u_aoStrength * occlusion) + u_aoStrength * bounce;
     vec3 key = u_keyColor * max(dot(n, u_keyDirection), 0.0);
     vec3 linear = u_albedo * (ambient + key);
     out_color = vec4(pow(max(linear, vec3(0.0)), vec3(1.0 / 2.2)), 1.0);
