@@ -71,11 +71,6 @@ class BakeOptions:
                                  "leave each cell's own seed out of what it sees (CLI: --keep-self turns it off)",
                                  flag="--keep-self")
     keep_octants: bool = _option(False, "output", "also return the 8 swept values per cell (AOVolume.octants)")
-    albedo: Optional[tuple[float, float, float]] = _option(
-        None, "output", "the model's diffuse reflectance in the metadata, for the first bounce: linear R,G,B in "
-                        "[0, 1] (None: the area-weighted mean of the mesh's vertex, face or texture colours, "
-                        f"else grey {DEFAULT_ALBEDO[0]})",
-        flag="--albedo")
     voxelize_method: Optional[str] = _option(
         None, "speed", f"voxeliser layout: {', '.join(VOXELIZE_METHODS)} (default: per device, or $AOGPU_VOXELIZE)",
         flag="--voxelize-method")
@@ -86,6 +81,11 @@ class BakeOptions:
     memory_budget: Optional[Union[int, str]] = _option(
         None, "limit", "refuse bakes needing more memory, bytes or e.g. 2G (default $AOGPU_MEMORY_BUDGET, else 4G)",
         flag="--memory-budget")
+    albedo: Optional[tuple[float, float, float]] = _option(
+        None, "output", "the model's diffuse reflectance in the metadata, for the first bounce: linear R,G,B in "
+                        "[0, 1] (None: the area-weighted mean of the mesh's vertex, face or texture colours, "
+                        f"else grey {DEFAULT_ALBEDO[0]})",
+        flag="--albedo")
 
     def __post_init__(self) -> None:
         res = self.resolution
@@ -165,6 +165,7 @@ class BakeOptions:
         (``grid``, ``result`` and ``output`` roles). ``speed`` and ``limit`` fields are not in it."""
         grid = grid if grid is not None else self.grid(mesh)
         payload = {
+            **self._albedo_key(mesh),
             "mesh": mesh.digest,
             "bounds": np.asarray(grid.bounds, dtype=np.float64).tobytes().hex(),
             "resolution": list(grid.resolution),
@@ -173,11 +174,12 @@ class BakeOptions:
             "exclude_self": self.exclude_self,
             "octants": self.keep_octants,
         }
-        albedo, _ = self.resolved_albedo(mesh)
-        if albedo != DEFAULT_ALBEDO:
-            # Only then: a grey volume keeps the key it had before albedo existed (caches stay valid).
-            payload["albedo"] = list(albedo)
         return hashlib.sha256(json.dumps(payload, sort_keys=True).encode()).hexdigest()
+
+    def _albedo_key(self, mesh) -> dict[str, Any]:
+        albedo, _ = self.resolved_albedo(mesh)
+        # Only when not grey: a grey volume keeps the key it had before albedo existed.
+        return {} if albedo == DEFAULT_ALBEDO else {"albedo": list(albedo)}
 
     def resolved_albedo(self, mesh) -> tuple[tuple[float, float, float], str]:
         """The albedo a bake of ``mesh`` records and where it came from: this option
