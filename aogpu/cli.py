@@ -150,10 +150,11 @@ def _write_bounce_figure(mesh, volume, ctx, args, out: Path) -> tuple[str, float
 
     from .render.figure import View, bounce_figure
     from .render.renderer import Renderer
+    from .render.scene import SceneObject, drawn_albedo
 
     view = View(azimuth=args.azimuth, elevation=args.elevation, distance=args.distance,
                 fov_y=args.fov, up=args.up)
-    albedo = volume.albedo if volume.settings.get("albedo_source", "default") != "default" else None
+    albedo = drawn_albedo(volume, SceneObject.albedo)   # the dataclass default: the renderer's clay
     start = time.perf_counter()
     with Renderer(args.size, ctx) as renderer:
         image, up = bounce_figure(mesh, volume, renderer, view, albedo, form_factor=args.form_factor,

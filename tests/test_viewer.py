@@ -417,3 +417,22 @@ def test_cli_view_rejects_bad_options(capsys):
         main(["view", str(mesh_path("teapot")), "-r", "48"])
     assert exc.value.code == 2
     assert "invalid choice" in capsys.readouterr().err
+
+
+def test_bounce_key_matches_the_offscreen_renderer_and_changes_the_frame(viewer, ctx, plant_state):
+    s = plant_state
+    s.toggle_bounce()
+    try:
+        frame = _frame(viewer, s)
+        ctx.make_current()
+        with Renderer(SIZE, ctx) as r:
+            ref = to_uint8(r.render(s.scene(), ao=s.ao, form_factor=s.form_factor, bounce=True))
+        assert "bounce" in s.status_lines(0.01)[0]
+    finally:
+        s.toggle_bounce()
+    without = _frame(viewer, s)
+    assert np.abs(frame.astype(int) - ref.astype(int)).max() <= 1
+    brighter = (frame.astype(int) - without.astype(int)).sum(axis=2) > 2
+    assert brighter.mean() > 0.002                       # the plant's light on the ground and itself
+    assert (frame.astype(int) >= without.astype(int) - 1).all()   # light is only added
+    assert any(k == "N" for k, _ in KEY_HELP)

@@ -178,3 +178,11 @@ def turn_about_up(degrees: float, pivot: Sequence[float] = (0.0, 0.0, 0.0)) -> n
     """(4, 4) rotation by ``degrees`` about the world up axis through ``pivot``."""
     pivot = np.asarray(pivot, dtype=np.float64)
     return translation(pivot) @ rotation((0, 1, 0), degrees) @ translation(-pivot)
+
+
+def drawn_albedo(volume: Optional[AOVolume], default: Sequence[float]) -> tuple:
+    """The colour to draw (and bounce) an object in: its volume's albedo when the bake had one
+    of its own (the ``albedo`` option or the mesh's colours), else ``default``."""
+    if volume is not None and volume.settings.get("albedo_source", "default") != "default":
+        return volume.albedo
+    return tuple(default)

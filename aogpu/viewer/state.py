@@ -22,7 +22,7 @@ from ..grid import COMBINE_MODES, SWEEP_METHODS, VOXELIZE_METHODS, Grid
 from ..mesh import Mesh, load_mesh
 from ..options import BakeOptions
 from ..render.geometry import choose_up
-from ..render.scene import Camera, Ground, Scene, SceneObject, placement
+from ..render.scene import Camera, Ground, Scene, SceneObject, drawn_albedo, placement
 from ..render.transforms import UP_AXES, rotation, transform_points, translation
 from ..volume import AOVolume
 
@@ -123,6 +123,7 @@ class ViewerState:
         self.view = OrbitView()
         self.ao = True
         self.ao_only = False
+        self.bounce = False               # add the first bounce (lib/ao_bounce.glsl) to the ambient light
         self.form_factor = "exact"        # the library's AO_FORM_FACTOR: exact or fast
         self.show_box = False
         self.slice_mode = "off"
@@ -244,6 +245,10 @@ class ViewerState:
 
     def toggle_ao_only(self) -> None:
         self.ao_only = not self.ao_only
+
+    def toggle_bounce(self) -> None:
+        """The first bounce on or off: the light each model reflects onto what its volume covers."""
+        self.bounce = not self.bounce
 
     def toggle_form_factor(self) -> None:
         """Exact (Snyder's clipped cap) or fast (within 0.0136 of it) form factor."""
@@ -522,7 +527,8 @@ class ViewerState:
     def scene(self) -> Scene:
         """The :class:`~aogpu.render.scene.Scene` the offscreen renderer would draw for this
         state: every object with its volume (meshes hidden in the coverage view)."""
-        objs = [SceneObject(o.mesh, o.volume, o.model, visible=not self.show_coverage) for o in self.objects]
+        objs = [SceneObject(o.mesh, o.volume, o.model, albedo=drawn_albedo(o.volume, SceneObject.albedo),
+                            visible=not self.show_coverage) for o in self.objects]
         centre = self.view.target
         ground = Ground(height=0.0, half_size=max(40.0, 40.0 * self.view.radius), center=(centre[0], centre[2]))
         return Scene(objs, self.view.camera(), ground=ground)
@@ -536,6 +542,7 @@ class ViewerState:
         if frame_seconds is not None:
             lines.append(f"frame {frame_seconds * 1e3:.1f} ms ({1.0 / max(frame_seconds, 1e-9):.0f} fps)"
                          f"  AO {'on' if self.ao else 'off'}{'  [AO term]' if self.ao_only else ''}"
+                         f"{'  bounce' if self.bounce and self.ao else ''}"
                          f"  form factor {self.form_factor}")
         lines.append(f"bake: {self.settings.describe()}")
         if self.last_bake is not None:
@@ -566,6 +573,7 @@ KEY_HELP = (
     ("drag (right/middle), scroll", "pan, zoom"),
     ("Tab / arrows / Q E", "select next / move selected / turn selected"),
     ("A / T / K", "AO on-off / AO term only / form factor exact-fast"),
+    ("N", "first bounce on-off (light the models reflect onto what they occlude)"),
     ("B / V", "volume box / voxelised coverage"),
     ("S / X / O", "slice: off-W-direction-octant / axis / next octant"),
     (", . / M", "move slice / slice moves by itself"),
