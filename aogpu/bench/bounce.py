@@ -48,12 +48,26 @@ def rmse(a: np.ndarray, b: np.ndarray) -> float:
     return float(np.sqrt(np.mean((np.asarray(a) - np.asarray(b)) ** 2)))
 
 
+def scene_lights(key_scale: float = 1.0, key_elevation: Optional[float] = None) -> Lights:
+    """The renderer's default lights, the key light's irradiance times ``key_scale`` and, if
+    given, its elevation (degrees above the ground) changed at the same azimuth."""
+    base = Lights()
+    direction = base.direction()
+    if key_elevation is not None:
+        horizontal = direction * [1.0, 0.0, 1.0]
+        horizontal /= np.linalg.norm(horizontal)
+        e = np.radians(key_elevation)
+        direction = np.cos(e) * horizontal + [0.0, np.sin(e), 0.0]
+    return Lights(ambient=base.ambient, key_color=tuple(np.asarray(base.key_color) * key_scale),
+                  key_direction=tuple(direction))
+
+
 def run(meshes: Sequence[Path], resolution: int = 32, receivers: int = 1000, rays: int = 512,
         albedo: float = DEFAULT_ALBEDO[0], context: Optional[Context] = None, use_cache: bool = True,
-        ups: Optional[dict] = None) -> tuple[list[dict], str]:
+        ups: Optional[dict] = None, lights: Optional[Lights] = None) -> tuple[list[dict], str]:
     """One row per mesh (dict of the measured numbers) and the GL_RENDERER used."""
     ctx = context or Context()
-    lights = Lights()
+    lights = lights or Lights()
     e_sky = float(np.mean(lights.ambient))
     e_sun = float(np.mean(lights.key_color))
     rows = []
@@ -92,11 +106,13 @@ def run(meshes: Sequence[Path], resolution: int = 32, receivers: int = 1000, ray
 
 
 def to_markdown(rows: list[dict], renderer: str, resolution: int, receivers: int, rays: int,
-                albedo: float) -> str:
+                albedo: float, lights: Optional[Lights] = None) -> str:
+    lights = lights or Lights()
+    elevation = np.degrees(np.arcsin(lights.direction()[1]))
     lines = [f"GL_RENDERER: {renderer}",
              f"{resolution}^3 volumes, {receivers} ground receivers x {rays} rays (+4 sky rays per hit), "
-             f"albedo {albedo:g}, renderer default lights (sky {np.mean(Lights().ambient):.3f}, "
-             f"key {np.mean(Lights().key_color):.3f})", "",
+             f"albedo {albedo:g}, sky {np.mean(lights.ambient):.3f}, key {np.mean(lights.key_color):.3f} "
+             f"at {elevation:.0f} deg elevation", "",
              "Ground's indirect irradiance, RMSE against the truth (ratio to no bounce; goal <= 0.5):", "",
              "| mesh | mean bounce (truth) | AO RMSE | no bounce | + bounce, sphere | ratio | + bounce, clamped | ratio | + exact bounce | ratio |",
              "|---|---|---|---|---|---|---|---|---|---|"]
@@ -132,12 +148,19 @@ def main(argv: Optional[Sequence[str]] = None, default_meshes: Optional[Path] = 
     parser.add_argument("--receivers", type=int, default=1000)
     parser.add_argument("--rays", type=int, default=512)
     parser.add_argument("--albedo", type=float, default=DEFAULT_ALBEDO[0], help="model albedo (grey)")
+    parser.add_argument("--key-scale", type=float, default=1.0,
+                        help="key light irradiance times this (default 1: the renderer's default lights)")
+    parser.add_argument("--key-elevation", type=float, default=None,
+                        help="key light elevation in degrees (default the renderer's, 53)")
     parser.add_argument("--no-cache", action="store_true", help="recompute the ground truth")
     args = parser.parse_args(argv)
+    if not args.key_scale > 0 or (args.key_elevation is not None and not 0 < args.key_elevation < 90):
+        parser.error("--key-scale must be > 0 and --key-elevation within (0, 90) degrees")
+    lights = scene_lights(args.key_scale, args.key_elevation)
     folder = Path(args.meshes) if args.meshes else (default_meshes or Path("../shared/meshes"))
     rows, renderer = run(find_meshes(folder, args.mesh), args.resolution, args.receivers, args.rays,
-                         args.albedo, use_cache=not args.no_cache)
-    print(to_markdown(rows, renderer, args.resolution, args.receivers, args.rays, args.albedo))
+                         args.albedo, use_cache=not args.no_cache, lights=lights)
+    print(to_markdown(rows, renderer, args.resolution, args.receivers, args.rays, args.albedo, lights))
     return 0
 
 
