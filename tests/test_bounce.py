@@ -399,7 +399,7 @@ def test_bounce_ground_truth_is_cached_and_the_bench_prints_its_table(tmp_path, 
 def test_renderer_bounce_matches_the_numpy_mirror_and_tints_the_ground(ctx):
     import aogpu
     from aogpu.render.renderer import Renderer
-    from aogpu.render.scene import Ground, Scene, SceneObject, placement
+    from aogpu.render.scene import SceneObject, placement
     from aogpu.render.transforms import rotation, translation
     from conftest import mesh_path
     from test_render import ground_scene

@@ -1,7 +1,7 @@
 // aogpu: the first bounce of light off a model, from its directional-occlusion volume.
 //
-// Includes lib/ao_volume.glsl (with the project's #include, or paste that file first); the same
-// dialects: GLSL 3.30 core, 4.x, ES 3.00 (with precision highp float and sampler3D declared
+// Includes lib/ao_volume.glsl (resolved by the project's include loader; elsewhere paste that
+// file first). The same dialects: GLSL 3.30 core, 4.x, ES 3.00 (with precision highp float and sampler3D declared
 // first). aogpu/evaluate.py mirrors every function here, and a test keeps the two within 1e-5.
 //
 // Entry point:

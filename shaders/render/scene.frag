@@ -13,11 +13,9 @@
 //   AO_BOUNCE       1: add each volume's first bounce (lib/ao_bounce.glsl) to the ambient light
 
 #include "lib/ao_volume.glsl"
+#include "lib/ao_bounce.glsl"       // its functions are called only with AO_BOUNCE 1
 #ifndef AO_BOUNCE
 #define AO_BOUNCE 0
-#endif
-#if AO_BOUNCE
-#include "lib/ao_bounce.glsl"
 #endif
 
 #ifndef AO_VOLUMES
