@@ -1,8 +1,9 @@
 // aogpu: the first bounce of light off a model, from its directional-occlusion volume.
 //
 // Includes lib/ao_volume.glsl (resolved by the project's include loader; elsewhere paste that
-// file first). The same dialects: GLSL 3.30 core, 4.x, ES 3.00 (with precision highp float and sampler3D declared
-// first). aogpu/evaluate.py mirrors every function here, and a test keeps the two within 1e-5.
+// file first). The same dialects: GLSL 3.30 core, 4.x, ES 3.00 (declare precision highp float
+// and sampler3D first). aogpu/evaluate.py mirrors every function here, and a test keeps the
+// two within 1e-5.
 //
 // Entry point:
 //   vec3 aoVolumeBounce(sampler3D volume, mat4 worldToVolume, vec3 worldPos, vec3 worldNormal,
