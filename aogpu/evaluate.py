@@ -275,15 +275,16 @@ def directed_bounce_lobes(dsa: np.ndarray, light: np.ndarray, up: np.ndarray,
     return np.stack([np.where(empty, 0.25, f), np.where(empty, 0.5, g)], axis=1)
 
 
-def volume_bounce_local(data: np.ndarray, uvw: np.ndarray, normals: np.ndarray, light: np.ndarray,
-                        up: np.ndarray, albedo, light_color, sky_color, lobe: str = "sphere",
-                        form_factor: str = "exact",
-                        border_fade_texels: float = DEFAULT_BORDER_FADE_TEXELS,
-                        normal_offset_texels: float = DEFAULT_NORMAL_OFFSET_TEXELS) -> np.ndarray:
-    """``aoVolumeBounceLocal``: bounce irradiance (N, 3) at ``uvw`` (N, 3) with ``normals``,
-    ``albedo * occ * (light_color * f + sky_color * g * (1 - occ))`` (derivation in the GLSL),
-    ``light`` and ``up`` in mesh space; ``albedo``, ``light_color`` (E_sun), ``sky_color``
-    (E_sky) RGB (3,) or scalars. 0 outside [0, 1]^3, same fade and offset as the AO term."""
+def volume_bounce_occlusion_local(data: np.ndarray, uvw: np.ndarray, normals: np.ndarray, light: np.ndarray,
+                                  up: np.ndarray, albedo, light_color, sky_color, lobe: str = "sphere",
+                                  form_factor: str = "exact",
+                                  border_fade_texels: float = DEFAULT_BORDER_FADE_TEXELS,
+                                  normal_offset_texels: float = DEFAULT_NORMAL_OFFSET_TEXELS) -> np.ndarray:
+    """``aoVolumeBounceOcclusionLocal``: (N, 4) bounce irradiance RGB and the AO term (column 3,
+    equal to :func:`volume_occlusion_local`) at ``uvw`` (N, 3) with ``normals``, ``light`` and
+    ``up`` in mesh space; bounce = ``albedo * occ * (light_color * f + sky_color * g * (1 - occ))``
+    (derivation in the GLSL). ``albedo``, ``light_color`` (E_sun), ``sky_color`` (E_sky): RGB
+    (3,) or scalars. 0 outside [0, 1]^3, the same fade and offset as the AO term."""
     uvw = np.asarray(uvw, dtype=np.float64).reshape(-1, 3)
     normals = np.asarray(normals, dtype=np.float64).reshape(-1, 3)
     if len(uvw) != len(normals):
@@ -293,7 +294,7 @@ def volume_bounce_local(data: np.ndarray, uvw: np.ndarray, normals: np.ndarray, 
     albedo, light_color, sky_color = (np.broadcast_to(np.asarray(c, np.float64), (3,)) for c in
                                       (albedo, light_color, sky_color))
     inside = np.all((uvw >= 0.0) & (uvw <= 1.0), axis=1)
-    out = np.zeros((n, 3), dtype=np.float64)
+    out = np.zeros((n, 4), dtype=np.float64)
     if inside.any():
         nz, ny, nx = data.shape[:3]
         size = (nx, ny, nz)
@@ -302,9 +303,18 @@ def volume_bounce_local(data: np.ndarray, uvw: np.ndarray, normals: np.ndarray, 
         dsa = sample_trilinear(data, at)
         occ = np.where(fade <= 0.0, 0.0, fade * directed_occlusion(dsa, normals[inside], form_factor))
         lobes = directed_bounce_lobes(dsa, light[inside], up[inside], lobe)
-        out[inside] = albedo * occ[:, None] * (light_color * lobes[:, :1]
-                                                + sky_color * (lobes[:, 1:] * (1.0 - occ[:, None])))
+        out[inside, :3] = albedo * occ[:, None] * (light_color * lobes[:, :1]
+                                                   + sky_color * (lobes[:, 1:] * (1.0 - occ[:, None])))
+        out[inside, 3] = occ
     return out
+
+
+def volume_bounce_local(data: np.ndarray, uvw: np.ndarray, normals: np.ndarray, light: np.ndarray,
+                        up: np.ndarray, albedo, light_color, sky_color, **kwargs) -> np.ndarray:
+    """``aoVolumeBounceLocal``: the bounce irradiance (N, 3) of
+    :func:`volume_bounce_occlusion_local` (same arguments: ``lobe``, ``form_factor``, ...)."""
+    return volume_bounce_occlusion_local(data, uvw, normals, light, up, albedo, light_color, sky_color,
+                                         **kwargs)[:, :3]
 
 
 def volume_bounce(data: np.ndarray, bounds: np.ndarray, points: np.ndarray, normals: np.ndarray,
@@ -318,14 +328,24 @@ def volume_bounce(data: np.ndarray, bounds: np.ndarray, points: np.ndarray, norm
     return volume_bounce_local(data, uvw, normals, light, up, albedo, light_color, sky_color, **kwargs)
 
 
+def volume_bounce_occlusion_world(data: np.ndarray, world_to_volume: np.ndarray, points: np.ndarray,
+                                  normals: np.ndarray, light: np.ndarray, up: np.ndarray, albedo, light_color,
+                                  sky_color, **kwargs) -> np.ndarray:
+    """``aoVolumeBounceOcclusion``: (N, 4) bounce RGB and AO term at world ``points`` (N, 3) with
+    world ``normals``, world ``light`` direction and ``up`` ((3,) or (N, 3))."""
+    m = np.asarray(world_to_volume, dtype=np.float64)
+    points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    n = len(points)
+    uvw = points @ m[:3, :3].T + m[:3, 3]
+    return volume_bounce_occlusion_local(data, uvw, object_normals(m, normals), object_normals(m, _rows(light, n)),
+                                         object_normals(m, _rows(up, n)), albedo, light_color, sky_color,
+                                         **kwargs)
+
+
 def volume_bounce_world(data: np.ndarray, world_to_volume: np.ndarray, points: np.ndarray,
                         normals: np.ndarray, light: np.ndarray, up: np.ndarray, albedo, light_color,
                         sky_color, **kwargs) -> np.ndarray:
     """``aoVolumeBounce``: bounce irradiance (N, 3) at world ``points`` (N, 3) with world
     ``normals``, world ``light`` direction and ``up`` ((3,) or (N, 3))."""
-    m = np.asarray(world_to_volume, dtype=np.float64)
-    points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
-    n = len(points)
-    uvw = points @ m[:3, :3].T + m[:3, 3]
-    return volume_bounce_local(data, uvw, object_normals(m, normals), object_normals(m, _rows(light, n)),
-                               object_normals(m, _rows(up, n)), albedo, light_color, sky_color, **kwargs)
+    return volume_bounce_occlusion_world(data, world_to_volume, points, normals, light, up, albedo,
+                                         light_color, sky_color, **kwargs)[:, :3]

@@ -186,3 +186,12 @@ def volume_bounce_world_gpu(ctx: Context, data: np.ndarray, world_to_volume: np.
     return _run_bounce(ctx, 2, np.asarray(points, np.float32), np.asarray(normals, np.float32), light, up,
                        albedo, light_color, sky_color, data=data, world_to_volume=world_to_volume,
                        lobe=lobe, form_factor=form_factor)[:, :3]
+
+
+def volume_bounce_occlusion_world_gpu(ctx: Context, data: np.ndarray, world_to_volume: np.ndarray,
+                                      points: np.ndarray, normals: np.ndarray, light, up, albedo, light_color,
+                                      sky_color, lobe: str = "sphere", form_factor: str = "exact") -> np.ndarray:
+    """GLSL ``aoVolumeBounceOcclusion`` at world ``points`` (N, 3): (N, 4) float32, bounce RGB and AO."""
+    return _run_bounce(ctx, 3, np.asarray(points, np.float32), np.asarray(normals, np.float32), light, up,
+                       albedo, light_color, sky_color, data=data, world_to_volume=world_to_volume,
+                       lobe=lobe, form_factor=form_factor)

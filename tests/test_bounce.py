@@ -13,7 +13,8 @@ import pytest
 
 from aogpu import evaluate
 from aogpu.gl.shaders import build_source, read_source
-from aogpu.gpu_evaluate import directed_bounce_lobes_gpu, volume_bounce_gpu, volume_bounce_world_gpu
+from aogpu.gpu_evaluate import (directed_bounce_lobes_gpu, volume_bounce_gpu, volume_bounce_occlusion_world_gpu,
+                                volume_bounce_world_gpu)
 from test_ao_library import BOUNDS, random_dsa, random_normals, random_similarity, random_volume
 
 TOL = 1e-5
@@ -134,6 +135,23 @@ def test_world_bounce_gpu_matches_numpy(ctx, rng):
     want = evaluate.volume_bounce_world(data, w2v.astype(np.float32), points.astype(np.float32),
                                         normals.astype(np.float32), LIGHT, UP, **COLOURS)
     assert (want[:, 0] > 0).sum() > 1000
+    np.testing.assert_allclose(got, want, atol=TOL)
+
+
+def test_bounce_and_occlusion_in_one_read_match_both_terms(ctx, rng):
+    data = random_volume(rng)
+    model = random_similarity(rng)
+    w2v = evaluate.uvw_matrix(BOUNDS) @ np.linalg.inv(model)
+    points = rng.uniform(BOUNDS[0] - 0.2, BOUNDS[1] + 0.2, (5000, 3)) @ model[:3, :3].T + model[:3, 3]
+    normals = random_normals(rng, 5000)
+    both = evaluate.volume_bounce_occlusion_world(data, w2v, points, normals, LIGHT, UP, **COLOURS)
+    np.testing.assert_array_equal(both[:, :3], evaluate.volume_bounce_world(data, w2v, points, normals, LIGHT, UP,
+                                                                            **COLOURS))
+    np.testing.assert_allclose(both[:, 3], evaluate.volume_occlusion_world(data, w2v, points, normals), atol=1e-12)
+    got = volume_bounce_occlusion_world_gpu(ctx, data, w2v, points, normals, LIGHT, UP, **COLOURS)
+    want = evaluate.volume_bounce_occlusion_world(data, w2v.astype(np.float32), points.astype(np.float32),
+                                                  normals.astype(np.float32), LIGHT, UP, **COLOURS)
+    assert (want[:, 3] > 0).sum() > 1000
     np.testing.assert_allclose(got, want, atol=TOL)
 
 

@@ -60,7 +60,8 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
             cover = _coverage(renderer, scene)
             # Round-robin over the passes, so load from other processes hits all of them alike.
             passes = {"plain": dict(ao=False), "AO exact": dict(ao=True, form_factor="exact"),
-                      "AO fast": dict(ao=True, form_factor="fast")}
+                      "AO fast": dict(ao=True, form_factor="fast"),
+                      "AO + bounce": dict(ao=True, form_factor="exact", bounce=True)}
             times: dict = {name: [] for name in passes}
             for name, kwargs in passes.items():
                 renderer.time_draw(scene, runs=1, **kwargs)              # compile and warm up

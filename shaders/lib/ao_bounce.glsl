@@ -99,21 +99,30 @@ vec2 aoDirectedBounceLobes(vec4 dsa, vec3 l, vec3 up)
                 mix(0.5, aoBounceSkyLobe(cu), directionality));
 }
 
-// The bounce at volume coordinates uvw (0 outside [0, 1]^3, the same fade and normal offset as
-// aoVolumeOcclusionLocal), with the normal, light and up in the volume's object space.
-vec3 aoVolumeBounceLocal(sampler3D volume, vec3 uvw, vec3 objectNormal, vec3 objectLight,
-                         vec3 objectUp, vec3 albedo, vec3 lightColor, vec3 skyColor)
+// The bounce and the AO term from one texture read: (bounce.rgb, occlusion), at volume
+// coordinates uvw (0 outside [0, 1]^3; .w is exactly aoVolumeOcclusionLocal: the same fade and
+// normal offset), with the normal, light and up in the volume's object space.
+vec4 aoVolumeBounceOcclusionLocal(sampler3D volume, vec3 uvw, vec3 objectNormal, vec3 objectLight,
+                                  vec3 objectUp, vec3 albedo, vec3 lightColor, vec3 skyColor)
 {
     if (!(all(greaterThanEqual(uvw, vec3(0.0))) && all(lessThanEqual(uvw, vec3(1.0)))))
-        return vec3(0.0);
+        return vec4(0.0);
     vec3 size = vec3(textureSize(volume, 0));
     float fade = aoBorderFade(uvw, size);
     if (fade <= 0.0)
-        return vec3(0.0);
+        return vec4(0.0);
     vec4 dsa = texture(volume, uvw + aoNormalOffset(objectNormal, size));
     float occlusion = fade * aoDirectedOcclusion(dsa, objectNormal);
     vec2 lobes = aoDirectedBounceLobes(dsa, objectLight, objectUp);
-    return albedo * occlusion * (lightColor * lobes.x + skyColor * (lobes.y * (1.0 - occlusion)));
+    vec3 bounce = albedo * occlusion * (lightColor * lobes.x + skyColor * (lobes.y * (1.0 - occlusion)));
+    return vec4(bounce, occlusion);
+}
+
+vec3 aoVolumeBounceLocal(sampler3D volume, vec3 uvw, vec3 objectNormal, vec3 objectLight,
+                         vec3 objectUp, vec3 albedo, vec3 lightColor, vec3 skyColor)
+{
+    return aoVolumeBounceOcclusionLocal(volume, uvw, objectNormal, objectLight, objectUp, albedo,
+                                        lightColor, skyColor).rgb;
 }
 
 // The engine entry point (see the top of this file). Directions go into object space by the
@@ -122,9 +131,23 @@ vec3 aoVolumeBounce(sampler3D volume, mat4 worldToVolume, vec3 worldPos, vec3 wo
                     vec3 lightDirection, vec3 worldUp, vec3 albedo, vec3 lightColor, vec3 skyColor)
 {
     vec3 uvw = (worldToVolume * vec4(worldPos, 1.0)).xyz;
-    return aoVolumeBounceLocal(volume, uvw, aoObjectNormal(worldToVolume, worldNormal),
-                               aoObjectNormal(worldToVolume, lightDirection),
-                               aoObjectNormal(worldToVolume, worldUp), albedo, lightColor, skyColor);
+    return aoVolumeBounceOcclusionLocal(volume, uvw, aoObjectNormal(worldToVolume, worldNormal),
+                                        aoObjectNormal(worldToVolume, lightDirection),
+                                        aoObjectNormal(worldToVolume, worldUp), albedo, lightColor,
+                                        skyColor).rgb;
+}
+
+// Both terms at once, (bounce.rgb, occlusion) with .w = aoVolumeOcclusion: a renderer that
+// shades with AO and bounce reads the volume once per receiver.
+vec4 aoVolumeBounceOcclusion(sampler3D volume, mat4 worldToVolume, vec3 worldPos, vec3 worldNormal,
+                             vec3 lightDirection, vec3 worldUp, vec3 albedo, vec3 lightColor,
+                             vec3 skyColor)
+{
+    vec3 uvw = (worldToVolume * vec4(worldPos, 1.0)).xyz;
+    return aoVolumeBounceOcclusionLocal(volume, uvw, aoObjectNormal(worldToVolume, worldNormal),
+                                        aoObjectNormal(worldToVolume, lightDirection),
+                                        aoObjectNormal(worldToVolume, worldUp), albedo, lightColor,
+                                        skyColor);
 }
 
 #endif

@@ -51,21 +51,25 @@ void main()
     if (!gl_FrontFacing)
         n = -n;                 // one-sided leaves and open meshes: light the side we see
 
-    // Volumes combine as independent occluders: visibilities multiply.
+    // Volumes combine as independent occluders: visibilities multiply. With AO_BOUNCE, each
+    // volume also gives back the light its model reflects (one bounce, summed over volumes),
+    // from the same texture read.
     float visibility = 1.0;
+    vec3 bounce = vec3(0.0);
 #if AO_VOLUMES > 0
     for (int i = 0; i < AO_VOLUMES; ++i)
+    {
+#if AO_BOUNCE
+        vec4 both = aoVolumeBounceOcclusion(u_volume[i], u_worldToVolume[i], v_worldPos, n, u_keyDirection,
+                                            u_up, u_volumeAlbedo[i], u_keyColor, u_ambient);
+        visibility *= 1.0 - both.w;
+        bounce += both.rgb;
+#else
         visibility *= 1.0 - aoVolumeOcclusion(u_volume[i], u_worldToVolume[i], v_worldPos, n);
 #endif
-    float occlusion = 1.0 - visibility;
-
-    // The light the models reflect where they block the sky (one bounce, summed over volumes).
-    vec3 bounce = vec3(0.0);
-#if AO_VOLUMES > 0 && AO_BOUNCE
-    for (int i = 0; i < AO_VOLUMES; ++i)
-        bounce += aoVolumeBounce(u_volume[i], u_worldToVolume[i], v_worldPos, n, u_keyDirection, u_up,
-                                 u_volumeAlbedo[i], u_keyColor, u_ambient);
+    }
 #endif
+    float occlusion = 1.0 - visibility;
 
 #if RENDER_OUTPUT == 2
     out_color = vec4(occlusion, v_worldPos);

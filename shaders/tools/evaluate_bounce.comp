@@ -4,6 +4,7 @@
 //   EVAL_MODE 0: vec4(aoDirectedBounceLobes(dsa[i], u_light, u_up), 0, 0)
 //   EVAL_MODE 1: aoVolumeBounceLocal(u_volume, position[i].xyz, normal[i], u_light, u_up, ...)
 //   EVAL_MODE 2: aoVolumeBounce(u_volume, u_worldToVolume, position[i].xyz, normal[i], u_light, u_up, ...)
+//   EVAL_MODE 3: aoVolumeBounceOcclusion(the same arguments): (bounce.rgb, occlusion)
 #include "lib/ao_bounce.glsl"
 
 #ifndef EVAL_MODE
@@ -33,6 +34,9 @@ void main()
     outputs[i] = vec4(aoDirectedBounceLobes(a, u_light, u_up), 0.0, 0.0);
 #elif EVAL_MODE == 1
     outputs[i] = vec4(aoVolumeBounceLocal(u_volume, a.xyz, n, u_light, u_up, u_albedo, u_lightColor, u_skyColor), 0.0);
+#elif EVAL_MODE == 3
+    outputs[i] = aoVolumeBounceOcclusion(u_volume, u_worldToVolume, a.xyz, n, u_light, u_up, u_albedo,
+                                         u_lightColor, u_skyColor);
 #else
     outputs[i] = vec4(aoVolumeBounce(u_volume, u_worldToVolume, a.xyz, n, u_light, u_up, u_albedo,
                                      u_lightColor, u_skyColor), 0.0);
