@@ -236,6 +236,28 @@ def _write_figure(mesh, volume, ctx, args, out: Path) -> tuple[str, float]:
     return up, seconds
 
 
+def _write_bounce_figure(mesh, volume, ctx, args, out: Path) -> tuple[str, float]:
+    """``render --bounce``: the scene without and with the first bounce, and the bounce light.
+    The model is drawn in the volume's albedo when the bake had one (``--albedo`` or the
+    mesh's colours), else in the renderer's default colour."""
+    import time
+
+    from .render.figure import View, bounce_figure
+    from .render.renderer import Renderer
+    from .render.scene import SceneObject, drawn_albedo
+
+    view = View(azimuth=args.azimuth, elevation=args.elevation, distance=args.distance,
+                fov_y=args.fov, up=args.up)
+    albedo = drawn_albedo(volume, SceneObject.albedo)   # the dataclass default: the renderer's clay
+    start = time.perf_counter()
+    with Renderer(args.size, ctx) as renderer:
+        image, up = bounce_figure(mesh, volume, renderer, view, albedo, form_factor=args.form_factor,
+                                  labels=not args.no_labels)
+    seconds = time.perf_counter() - start
+    _save_png(image, out)
+    return up, seconds
+
+
 def cmd_demo(args: argparse.Namespace) -> int:
     from .bake import bake
     from .gl.context import Context
@@ -281,7 +303,10 @@ def cmd_render(args: argparse.Namespace) -> int:
     else:
         volume = bake(mesh, BakeOptions.from_args(args), context=ctx)
         baked = f"bake {volume.timings['total'] * 1e3:.1f} ms"
-    up, seconds = _write_figure(mesh, volume, ctx, args, out)
+    if args.bounce:
+        up, seconds = _write_bounce_figure(mesh, volume, ctx, args, out)
+    else:
+        up, seconds = _write_figure(mesh, volume, ctx, args, out)
     nx, ny, nz = volume.resolution
     print(f"{Path(args.mesh).name}: {len(mesh.faces)} faces, {nx}x{ny}x{nz}, up {up} | {baked} "
           f"| figure {seconds * 1e3:.0f} ms | {ctx.renderer} -> {out}")
@@ -392,9 +417,17 @@ def cmd_bench_accuracy(args: argparse.Namespace) -> int:
 
 
 def _forward_bench(name: str, rest: Sequence[str]) -> int:
-    """``aogpu bench render|viewer ARGS``: those benchmarks keep their own command lines."""
+    """``aogpu bench render|viewer|bounce ARGS``: those benchmarks keep their own command lines."""
     if name == "render":
         from .bench.render import main as forward
+    elif name == "bounce":
+        from .bench.bounce import main as bounce_main
+
+        try:
+            return bounce_main(list(rest), default_meshes=_default_meshes())
+        except AogpuError as exc:
+            print(f"aogpu: error: {' '.join(str(exc).split())}", file=sys.stderr)
+            return 2
     else:
         from .bench.viewer import main as forward
     return forward(list(rest))
@@ -469,13 +502,16 @@ def build_parser() -> argparse.ArgumentParser:
     # Listed for --help; main() hands their arguments over before parsing.
     bench_sub.add_parser("render", help="render pass with and without the AO term (its own --help)")
     bench_sub.add_parser("viewer", help="viewer frame time and bake-to-screen latency under Xvfb (its own --help)")
+    bench_sub.add_parser("bounce", help="first bounce vs one-bounce Embree ground truth on the ground (its own --help)")
 
     p = sub.add_parser("render", help="bake a mesh and write the figure: model, field slice, AO "
                                       "term, scene without and with AO")
     p.add_argument("mesh", help="mesh file (OBJ, PLY, STL, OFF, GLB/glTF)")
     p.add_argument("-o", "--out", required=True, help="output PNG")
-    BakeOptions.add_arguments(p, ("resolution", "two_sided", "combine", "exclude_self"))
+    BakeOptions.add_arguments(p, ("resolution", "two_sided", "combine", "exclude_self", "albedo"))
     p.add_argument("--volume", default=None, metavar="NPZ", help="use a volume saved by aogpu bake instead of baking")
+    p.add_argument("--bounce", action="store_true",
+                   help="draw the first bounce instead: the scene with AO, with AO + bounce, and the bounce light")
     _add_view_options(p)
     p.set_defaults(func=cmd_render)
     _add_view_command(sub)
@@ -524,7 +560,7 @@ def _add_view_command(sub) -> None:
 
 def _run(argv: Optional[Sequence[str]] = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
-    if len(argv) >= 2 and argv[0] == "bench" and argv[1] in ("render", "viewer"):
+    if len(argv) >= 2 and argv[0] == "bench" and argv[1] in ("render", "viewer", "bounce"):
         return _forward_bench(argv[1], argv[2:])
     parser = build_parser()
     args = parser.parse_args(argv)

@@ -202,6 +202,9 @@ def test_fast_obj_reader_matches_trimesh_or_declines(name):
     assert fast is not None
     assert fast[0].dtype == tm.vertices.dtype and np.array_equal(fast[0], tm.vertices)
     assert fast[1].dtype == tm.faces.dtype and np.array_equal(fast[1], tm.faces)
+    by_path, by_trimesh = aogpu.load_mesh(path), aogpu.load_mesh(tm)
+    assert by_path.albedo is None and by_trimesh.albedo is None  # a plain OBJ has no colours
+    assert by_path.digest == by_trimesh.digest
 
 
 PLAIN = [
