@@ -8,7 +8,7 @@ from typing import Any, Iterator, Optional, Sequence, Union
 
 import numpy as np
 
-from .encode import encode, read_volume
+from .encode import encode_to_buffer, read_volume
 from .gl.context import Context, default_context
 from .grid import N_OCTANTS, Grid, Resolution
 from .cache import BakeCache
@@ -22,7 +22,10 @@ from .sweep import read_swept, sweep
 from .voxelize import occupied_box, upload, voxelize
 from .volume import AOVolume
 
-STAGES = ("upload", "voxelize", "sweep", "encode", "readback")
+#: The timed stages, in order. ``prepare`` is host work: loading and validating the mesh (none
+#: for a prepared :class:`~aogpu.mesh.Mesh` or an unchanged Trimesh) and making the grid.
+#: ``timings["total"]`` is the wall time of the whole ``bake()`` call, more than their sum.
+STAGES = ("prepare", "upload", "voxelize", "sweep", "encode", "readback")
 
 
 def check_device(options: BakeOptions, grid: Grid, ctx: Context, *, n_vertices: int = 0,
@@ -91,11 +94,16 @@ def bake(mesh: MeshSource, options: Union[BakeOptions, Resolution, None] = None,
     :mod:`aogpu.options` for all of them and their defaults). With a
     :class:`~aogpu.cache.BakeCache`, an unchanged mesh and settings return the stored volume
     (its ``timings`` then hold ``cache_hit``). ``context`` reuses a :class:`Context` and its
-    compiled programs. Returns an :class:`AOVolume` whose ``timings`` hold seconds per stage.
+    compiled programs. Returns an :class:`AOVolume` whose ``timings`` hold seconds per stage
+    and the wall time of the call (``total``). A :class:`~aogpu.mesh.Mesh` (``aogpu.prepare``)
+    or a Trimesh passed again keeps its GPU upload per grid on the context: baking it again
+    does no O(faces) host work.
     """
+    start = time.perf_counter()
     opts = BakeOptions.resolve(options, **overrides)
     m = load_mesh(mesh)
     grid = opts.grid(m)
+    prepared = time.perf_counter() - start
     ctx = context or default_context()
     ctx.make_current()
     check_device(opts, grid, ctx, n_vertices=len(m.vertices), n_faces=len(m.faces))
@@ -104,15 +112,17 @@ def bake(mesh: MeshSource, options: Union[BakeOptions, Resolution, None] = None,
             break
     key = opts.key(m, grid) if cache is not None else None
     if cache is not None:
-        start = time.perf_counter()
+        lookup = time.perf_counter()
         hit = cache.get(key)
         if hit is not None:
-            hit.timings = {"cache_hit": time.perf_counter() - start}
+            hit.timings = {"cache_hit": time.perf_counter() - lookup, "total": time.perf_counter() - start}
             return hit
     methods = (voxelize_stage.choose_method(ctx, opts.voxelize_method), sweep_stage.choose_method(ctx, opts.sweep_method))
-    timings: dict[str, float] = {}
-    data, octants = _run_stages(ctx, grid, m, methods, opts, timings)
-    timings["total"] = sum(timings[s] for s in STAGES)
+    timings: dict[str, float] = {"prepare": prepared}
+    # Only a mesh the caller holds (prepared, or a Trimesh mapped to its Mesh) keeps its
+    # upload; a mesh read from a path lives for this call only.
+    keep_upload = m is mesh or type(mesh).__name__ == "Trimesh"
+    data, octants = _run_stages(ctx, grid, m, methods, opts, timings, keep_upload)
     settings = opts.metadata(m, method="gpu-sweep")
     settings["gl_renderer"] = ctx.renderer
     settings["voxelize_method"], settings["sweep_method"] = methods
@@ -120,17 +130,22 @@ def bake(mesh: MeshSource, options: Union[BakeOptions, Resolution, None] = None,
                       timings=timings)
     if cache is not None:
         cache.put(key, volume)
+    timings["total"] = time.perf_counter() - start
     return volume
 
 
 def _run_stages(ctx: Context, grid: Grid, m: Mesh, methods: tuple[str, str], opts: BakeOptions,
-                timings: dict) -> tuple[np.ndarray, Optional[np.ndarray]]:
+                timings: dict, keep_upload: bool = False) -> tuple[np.ndarray, Optional[np.ndarray]]:
     resources = []
     try:
         with _stage(ctx, timings, "upload"):
-            mesh_gpu = upload(ctx, grid, m, methods[0])
+            if keep_upload:
+                key = ("upload", grid.bounds.tobytes(), grid.resolution, methods[0])
+                mesh_gpu = ctx.keep(m, key, lambda: upload(ctx, grid, m, methods[0]))
+            else:
+                mesh_gpu = upload(ctx, grid, m, methods[0])
+                resources.append(mesh_gpu)
             box = occupied_box(grid, m) if opts.skip_empty else None
-            resources.append(mesh_gpu)
         with _stage(ctx, timings, "voxelize"):
             coverage = voxelize(ctx, grid, mesh_gpu, opts.two_sided)
             resources.append(coverage)
@@ -139,7 +154,7 @@ def _run_stages(ctx: Context, grid: Grid, m: Mesh, methods: tuple[str, str], opt
                           exclude_self=opts.exclude_self)
             resources.append(swept)
         with _stage(ctx, timings, "encode"):
-            texture = encode(ctx, grid, swept)
+            texture = encode_to_buffer(ctx, grid, swept)  # read back only: no 3D texture needed
             resources.append(texture)
         with _stage(ctx, timings, "readback"):
             data = read_volume(grid, texture)

@@ -9,7 +9,10 @@ and exit with 130 and 143 (:mod:`aogpu.interrupt`).
 from __future__ import annotations
 
 import argparse
+import glob
+import os
 import sys
+import time
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Iterator, Optional, Sequence
@@ -38,7 +41,8 @@ def _image_size(text: str) -> tuple[int, int]:
 
 
 def _format_timings(timings: dict) -> str:
-    stages = [k for k in ("upload", "voxelize", "sweep", "encode", "readback") if k in timings]
+    """Stage times and ``total``, the wall time of the whole bake() call (ms)."""
+    stages = [k for k in ("prepare", "upload", "voxelize", "sweep", "encode", "readback") if k in timings]
     parts = [f"{k} {timings[k] * 1e3:.2f}" for k in stages]
     return " | ".join(parts) + f" | total {timings['total'] * 1e3:.2f} ms"
 
@@ -56,22 +60,26 @@ def _save_png(image, path: Path) -> None:
 
 
 def cmd_bake(args: argparse.Namespace) -> int:
+    if _is_batch(args):
+        return _bake_batch(args)
     from .bake import bake
     from .gl.context import Context
     from .mesh import load_mesh
 
+    mesh = args.mesh[0]
     if args.out is not None:
         _check_volume_output(Path(args.out), args.encoding)
     ctx = Context(args.backend)
+    start = time.perf_counter()
     test_pause("load")
-    mesh = load_mesh(args.mesh)
+    mesh = load_mesh(mesh)
+    loaded = time.perf_counter() - start
     test_pause("bake")
     volume = bake(mesh, BakeOptions.from_args(args), context=ctx)
-    nx, ny, nz = volume.resolution
-    dropped = volume.settings["dropped_faces"]
-    line = (f"{Path(args.mesh).name}: {volume.settings['faces']} faces"
-            + (f" ({dropped} zero-area dropped)" if dropped else "")
-            + f", {nx}x{ny}x{nz} | {_format_timings(volume.timings)} | {ctx.renderer}")
+    # The command's bake is the load too: fold it into prepare and the wall-clock total.
+    volume.timings["prepare"] += loaded
+    volume.timings["total"] = time.perf_counter() - start
+    line = _bake_line(Path(args.mesh[0]).name, volume) + f" | {ctx.renderer}"
     if args.out is not None:
         from .export import write
 
@@ -79,6 +87,94 @@ def cmd_bake(args: argparse.Namespace) -> int:
         line += f" -> {args.out}"
     print(line)
     return 0
+
+
+def _bake_line(name: str, volume) -> str:
+    nx, ny, nz = volume.resolution
+    dropped = volume.settings["dropped_faces"]
+    return (f"{name}: {volume.settings['faces']} faces" + (f" ({dropped} zero-area dropped)" if dropped else "")
+            + f", {nx}x{ny}x{nz} | {_format_timings(volume.timings)}")
+
+
+def _is_batch(args: argparse.Namespace) -> bool:
+    """Several inputs, a glob pattern, a folder, or an output named as a folder (``OUTDIR/``):
+    a batch bake. (``-o NAME`` that happens to be a folder stays an error for one mesh.)"""
+    one = args.mesh[0]
+    return (len(args.mesh) > 1 or glob.has_magic(one) or Path(one).is_dir()
+            or (args.out is not None and args.out.endswith(("/", os.sep))))
+
+
+def _bake_batch(args: argparse.Namespace) -> int:
+    """``aogpu bake A B ... -o OUTDIR/``: one context, the next mesh loading while one bakes,
+    a line per file (failures on stderr), exit code 2 if any failed. Interrupted, it keeps
+    what is written and names the files not done."""
+    from tqdm import tqdm  # here, not at the top: ~15 ms that a single bake doesn't need
+
+    from .batch import bake_many, expand_inputs
+    from .export import FORMATS, write
+    from .gl.context import Context
+
+    start = time.perf_counter()
+    options = BakeOptions.from_args(args)  # refuse bad settings before anything is made
+    files, missing = expand_inputs(args.mesh)
+    out_dir = Path(args.out) if args.out is not None else None
+    suffix = "." + args.format
+    if out_dir is not None:
+        if (out_dir.exists() and not out_dir.is_dir()) or (not out_dir.exists() and out_dir.suffix.lower() in FORMATS):
+            raise OutputError(f"a batch bake writes one file per mesh into a folder; {out_dir} names a file "
+                              "(give -o OUTDIR/)")
+        allowed = FORMATS[suffix][0]
+        if args.encoding is not None and args.encoding not in allowed:
+            raise OutputError(f"{suffix} files hold {' or '.join(allowed)}, not --encoding {args.encoding}")
+        targets: dict[Path, Path] = {}
+        for f in files:
+            target = out_dir / (f.stem + suffix)
+            if target in targets and targets[target] != f:
+                raise OutputError(f"{targets[target]} and {f} would both write {target}; bake them into "
+                                  "separate folders")
+            targets[target] = f
+        try:
+            out_dir.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise OutputError(f"cannot make the output folder {out_dir}: {exc.strerror or exc}") from None
+    failed = [text for text, _ in missing]
+    for text, exc in missing:
+        _print_error(f"{text}: {exc}")
+    ctx = Context(args.backend)
+    done: list[Path] = []
+    bar = tqdm(total=len(files), unit="mesh", desc="aogpu bake", leave=False, disable=None, file=sys.stderr)
+    try:
+        for result in bake_many(files, options, context=ctx):
+            path = result.source
+            if result.ok and out_dir is not None:
+                try:
+                    write(result.volume, out_dir / (path.stem + suffix), args.encoding)
+                except AogpuError as exc:
+                    result.error = exc
+            if result.ok:
+                line = _bake_line(path.name, result.volume) + f" | waited for load {result.load_seconds * 1e3:.2f} ms"
+                bar.write(line + (f" -> {out_dir / (path.stem + suffix)}" if out_dir is not None else ""),
+                          file=sys.stdout)
+            else:
+                failed.append(str(path))
+                bar.clear()
+                _print_error(f"{path}: {result.error}")
+            done.append(path)
+            bar.update(1)
+    except KeyboardInterrupt:
+        bar.close()
+        not_done = [str(f) for f in files[len(done):]]
+        _print_error(f"interrupted after {len(done)} of {len(files)} files; not done: {', '.join(not_done)}")
+        raise
+    bar.close()
+    n_ok = len(done) - len(failed) + len(missing)
+    print(f"{n_ok} of {len(files) + len(missing)} baked in {time.perf_counter() - start:.3f} s | {ctx.renderer}"
+          + (f"; failed: {', '.join(failed)}" if failed else ""))
+    return 2 if failed else 0
+
+
+def _print_error(message: str) -> None:
+    print(f"aogpu: error: {' '.join(message.split())}", file=sys.stderr)
 
 
 def _check_volume_output(out: Path, encoding: Optional[str]) -> None:
@@ -126,8 +222,6 @@ def cmd_info(args: argparse.Namespace) -> int:
 
 def _write_figure(mesh, volume, ctx, args, out: Path) -> tuple[str, float]:
     """Render the paper's figure for ``mesh``/``volume`` into ``out``; returns (up, seconds)."""
-    import time
-
     from .render.figure import View, figure
     from .render.renderer import Renderer
 
@@ -226,7 +320,7 @@ def cmd_bench_stages(args: argparse.Namespace) -> int:
     for m in meshes:
         if not m.is_file():
             raise OutputError(f"benchmark mesh not found: {m}")
-    print(bench_main(meshes, args.resolutions, args.repeats, args.backend))
+    print(bench_main(meshes, args.resolutions, args.repeats, args.backend, processes=args.processes))
     return 0
 
 def _add_view_options(p: argparse.ArgumentParser) -> None:
@@ -271,7 +365,8 @@ def cmd_bench_speed(args: argparse.Namespace) -> int:
     resolutions = args.resolutions or ([16, 32] if args.quick else [16, 32, 64, 128])
     repeats = args.repeats or (3 if args.quick else 20)
     text = run(meshes, resolutions, repeats, scaling_mesh=meshes[-1], subdivisions=0 if args.quick else 2,
-               backend=args.backend, progress=not args.no_progress)
+               backend=args.backend, progress=not args.no_progress,
+               process_runs=args.processes if args.processes is not None else (2 if args.quick else 5))
     print(text)
     if args.out:
         with atomic_path(args.out) as tmp:
@@ -285,8 +380,6 @@ ENCODING_HELP = ("texel encoding: rgba8 (UNORM, xyz*0.5+0.5; .ktx2/.raw), rgba16
 
 
 def _default_meshes() -> Path:
-    import os
-
     env = os.environ.get("AOGPU_MESHES")
     if env:
         return Path(env)
@@ -346,11 +439,15 @@ def build_parser() -> argparse.ArgumentParser:
                         help="GL backend (default: $AOGPU_BACKEND, else EGL then OSMesa)")
     sub = parser.add_subparsers(dest="command", parser_class=_OneLineParser)
 
-    p = sub.add_parser("bake", help="bake a mesh into a volume")
-    p.add_argument("mesh", help="mesh file (OBJ, PLY, STL, OFF, GLB/glTF)")
+    p = sub.add_parser("bake", help="bake a mesh into a volume, or many into a folder")
+    p.add_argument("mesh", nargs="+", help="mesh file (OBJ, PLY, STL, OFF, GLB/glTF); several files, glob "
+                   "patterns ('meshes/*.obj', quoted) or folders make a batch into the folder -o names")
     BakeOptions.add_arguments(p)
-    p.add_argument("-o", "--out", default=None, help="write the volume to OUT.npz, .ktx2, .exr or .raw (+ .json)")
+    p.add_argument("-o", "--out", default=None, help="write the volume to OUT.npz, .ktx2, .exr or .raw (+ .json); "
+                   "for a batch a folder (OUTDIR/), one file per mesh named after it")
     p.add_argument("--encoding", choices=ENCODING_CHOICES, default=None, help=ENCODING_HELP)
+    p.add_argument("--format", choices=("npz", "ktx2", "exr", "raw"), default="npz",
+                   help="file format of a batch's outputs (default npz)")
     p.set_defaults(func=cmd_bake)
 
     p = sub.add_parser("export", help="convert a volume file to another format")
@@ -375,6 +472,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("meshes", nargs="+", help="mesh files")
     p.add_argument("-r", "--resolutions", type=int, nargs="+", default=[32, 64])
     p.add_argument("-n", "--repeats", type=int, default=20)
+    p.add_argument("--processes", type=int, default=5, metavar="N",
+                   help="also time whole `aogpu bake` processes, median of N (0: skip; default 5)")
     p.set_defaults(func=cmd_bench_stages)
     p = bench_sub.add_parser("speed", help="stages, dispatch strategies, scaling, skips and cold start")
     p.add_argument("meshes", nargs="*", help="mesh files (default: ../shared/meshes)")
@@ -382,6 +481,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("-r", "--resolutions", type=int, nargs="+", default=None)
     p.add_argument("-n", "--repeats", type=int, default=None, help="runs per row (default 20, quick 3)")
     p.add_argument("-o", "--out", default=None, help="also write the tables to this Markdown file")
+    p.add_argument("--processes", type=int, default=None, metavar="N",
+                   help="whole `aogpu bake` processes timed per row, median (default 5, quick 2)")
     p.add_argument("--no-progress", action="store_true")
     p.set_defaults(func=cmd_bench_speed)
     b = bench_sub.add_parser("accuracy", help="bake time against AO error vs ray-traced ground truth")
@@ -424,9 +525,22 @@ def cmd_view(args: argparse.Namespace) -> int:
                screenshot_dir=args.screenshots, frames=args.frames, log=args.log, help_on=not args.no_help)
 
 
+def _view_resolution(text: str) -> int:
+    # Checked here, when `aogpu view -r N` is given, so that building the parser for every
+    # other command does not import the viewer (~40 ms).
+    from .viewer.state import RESOLUTIONS
+
+    try:
+        value = int(text)
+    except ValueError:
+        value = 0
+    if value not in RESOLUTIONS:
+        raise argparse.ArgumentTypeError(f"invalid choice: {text!r} (choose from {', '.join(map(str, RESOLUTIONS))})")
+    return value
+
+
 def _add_view_command(sub) -> None:
     from .render.transforms import UP_AXES
-    from .viewer.state import RESOLUTIONS
 
     p = sub.add_parser("view", help="real-time viewer: orbit, toggle AO, move objects, re-bake live "
                                     "(needs the [viewer] extra and a display, or --window headless)")
@@ -435,7 +549,8 @@ def _add_view_command(sub) -> None:
     p.add_argument("--window", choices=("pyglet", "glfw", "headless"), default="pyglet",
                    help="moderngl-window backend (default pyglet; headless draws on EGL with no display)")
     p.add_argument("--up", choices=("auto",) + UP_AXES, default="auto", help="mesh axis that points up (default auto)")
-    p.add_argument("-r", "--resolution", type=int, choices=RESOLUTIONS, default=32, help="start resolution (default 32)")
+    p.add_argument("-r", "--resolution", type=_view_resolution, default=32,
+                   help="start resolution, one of those the 1-4 keys choose (default 32)")
     p.add_argument("--screenshots", default=".", metavar="DIR", help="folder the P key writes PNGs to (default .)")
     p.add_argument("--frames", type=int, default=0, help="quit after this many frames (default 0: when closed)")
     p.add_argument("--log", default=None, metavar="JSONL", help="write one JSON line per frame (timings)")
@@ -455,8 +570,7 @@ def _run(argv: Optional[Sequence[str]] = None) -> int:
     try:
         return args.func(args)
     except AogpuError as exc:
-        message = " ".join(str(exc).split())
-        print(f"aogpu: error: {message}", file=sys.stderr)
+        _print_error(str(exc))
         return 2
 
 
