@@ -139,15 +139,19 @@ def mean_colour(obj: Any) -> tuple[tuple[float, float, float], str] | None:
     total, acc, sources = 0.0, np.zeros(3), []
     for g in geoms:
         try:
-            area = np.asarray(g.area_faces, dtype=np.float64)
+            # Huge or degenerate coordinates overflow to inf/NaN areas; the finiteness check
+            # below refuses such a mean, so the warnings say nothing new.
+            with np.errstate(over="ignore", invalid="ignore"):
+                area = np.asarray(g.area_faces, dtype=np.float64)
         except (AttributeError, ValueError):
             continue
         found = _face_colours(g)
         colours = np.tile(DEFAULT_ALBEDO, (len(area), 1)) if found is None else found[0]
         if found is not None:
             sources.append(found[1])
-        total += float(area.sum())
-        acc += (area[:, None] * colours).sum(axis=0)
+        with np.errstate(over="ignore", invalid="ignore"):
+            total += float(area.sum())
+            acc += (area[:, None] * colours).sum(axis=0)
     if not sources or not total > 0.0 or not np.all(np.isfinite(acc)):
         return None
     mean = np.clip(acc / total, 0.0, 1.0)  # a mean of values in [0, 1]; the clip only absorbs rounding
