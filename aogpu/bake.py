@@ -17,6 +17,7 @@ from .cache import BakeCache, bake_key
 from .errors import GPUError, GridError
 from .memory import estimate_memory, format_bytes, resolve_budget
 from .mesh import Mesh, MeshSource, load_mesh
+from . import propagate as propagate_stage
 from . import sweep as sweep_stage
 from . import voxelize as voxelize_stage
 from .sweep import combine_define, read_swept, sweep
@@ -44,9 +45,10 @@ def make_grid(mesh: Mesh, resolution: Resolution = 32, eps: float = DEFAULT_EPS,
 
 
 def bake_settings(mesh: Mesh, grid: Grid, *, eps: float, explicit_bounds: bool, two_sided: bool,
-                  combine: str, exclude_self: bool, method: str) -> dict:
+                  combine: str, exclude_self: bool, method: str, propagation: str = "sweep") -> dict:
     return {
         "method": method,
+        "propagation": propagation,
         "combine": combine,
         "exclude_self": bool(exclude_self),
         "two_sided": bool(two_sided),
@@ -58,6 +60,16 @@ def bake_settings(mesh: Mesh, grid: Grid, *, eps: float, explicit_bounds: bool, 
         "dropped_faces": int(mesh.dropped_faces),
         "aogpu_version": __version__,
     }
+
+
+def check_propagation(propagation: str, keep_octants: bool = False) -> None:
+    """Refuse an unknown ``propagation``, or octants from one that has none."""
+    if propagation not in propagate_stage.PROPAGATIONS:
+        raise GridError(f"unknown propagation {propagation!r}; choose one of "
+                        f"{', '.join(propagate_stage.PROPAGATIONS)}")
+    if keep_octants and propagation != "sweep":
+        raise GridError(f"propagation {propagation!r} has no swept octants to keep; "
+                        "bake with keep_octants=False or propagation='sweep'")
 
 
 def check_settings(combine: str, grid: Grid, ctx: Optional[Context] = None, *, n_vertices: int = 0,
@@ -124,7 +136,8 @@ def bake(mesh: MeshSource, resolution: Resolution = 32, *, eps: float = DEFAULT_
          combine: str = DEFAULT_COMBINE, exclude_self: bool = DEFAULT_EXCLUDE_SELF, keep_octants: bool = False,
          voxelize_method: Optional[str] = None, sweep_method: Optional[str] = None,
          skip_empty: bool = True, cache: Optional["BakeCache"] = None,
-         context: Optional[Context] = None, memory_budget: Optional[object] = None) -> AOVolume:
+         context: Optional[Context] = None, memory_budget: Optional[object] = None,
+         propagation: str = "sweep") -> AOVolume:
     """Bake a directional-occlusion volume on the GPU.
 
     ``mesh``: a path, ``trimesh.Trimesh`` or ``(vertices, faces)``. ``resolution``: int or
@@ -137,9 +150,13 @@ def bake(mesh: MeshSource, resolution: Resolution = 32, *, eps: float = DEFAULT_
     the sweep skip cells upstream of the mesh's box (identical results). With a
     :class:`~aogpu.cache.BakeCache`, an unchanged mesh and settings return the stored volume
     (its ``timings`` then hold ``cache_hit``). ``memory_budget`` (bytes, or ``"4G"``;
-    default ``$AOGPU_MEMORY_BUDGET`` else 4 GiB) caps :func:`estimate_memory`. Returns an
+    default ``$AOGPU_MEMORY_BUDGET`` else 4 GiB) caps :func:`estimate_memory`. ``propagation``
+    is ``"sweep"`` (the diagonal sweeps) or ``"solid-angle"`` (:mod:`aogpu.propagate`: the
+    unshadowed solid angle of the facing surface on a pyramid; sees along the axes, slower;
+    ``combine``, ``exclude_self``, the methods and ``skip_empty`` then do not apply). Returns an
     :class:`AOVolume` whose ``timings`` hold seconds per stage.
     """
+    check_propagation(propagation, keep_octants)
     m = load_mesh(mesh)
     grid = make_grid(m, resolution, eps, bounds)
     ctx = context or default_context()
@@ -149,20 +166,25 @@ def bake(mesh: MeshSource, resolution: Resolution = 32, *, eps: float = DEFAULT_
     for _ in range(8):  # clear errors left by earlier, unrelated GL calls
         if ctx.gl.error == "GL_NO_ERROR":
             break
-    key = bake_key(m, grid, two_sided, combine, exclude_self, keep_octants) if cache is not None else None
+    key = bake_key(m, grid, two_sided, combine, exclude_self, keep_octants, propagation) if cache is not None else None
     if cache is not None:
         start = time.perf_counter()
         hit = cache.get(key)
         if hit is not None:
             hit.timings = {"cache_hit": time.perf_counter() - start}
             return hit
-    methods = (voxelize_stage.choose_method(ctx, voxelize_method), sweep_stage.choose_method(ctx, sweep_method))
     timings: dict[str, float] = {}
-    data, octants = _run_stages(ctx, grid, m, methods, two_sided, combine, exclude_self, keep_octants, skip_empty,
-                                timings)
+    if propagation == "sweep":
+        methods = (voxelize_stage.choose_method(ctx, voxelize_method), sweep_stage.choose_method(ctx, sweep_method))
+        data, octants = _run_stages(ctx, grid, m, methods, two_sided, combine, exclude_self, keep_octants,
+                                    skip_empty, timings)
+    else:
+        methods = ("columns", "solid-angle")
+        data, octants = _run_solid_angle(ctx, grid, m, two_sided, timings), None
     timings["total"] = sum(timings[s] for s in STAGES)
     settings = bake_settings(m, grid, eps=eps, explicit_bounds=bounds is not None, two_sided=two_sided,
-                             combine=combine, exclude_self=exclude_self, method="gpu-sweep")
+                             combine=combine, exclude_self=exclude_self, method="gpu-sweep",
+                             propagation=propagation)
     settings["gl_renderer"] = ctx.renderer
     settings["voxelize_method"], settings["sweep_method"] = methods
     volume = AOVolume(data=data, bounds=grid.bounds.copy(), settings=settings, octants=octants,
@@ -198,3 +220,26 @@ def _run_stages(ctx: Context, grid: Grid, m: Mesh, methods: tuple[str, str], two
         for r in resources:
             r.release()
     return data, octants
+
+
+def _run_solid_angle(ctx: Context, grid: Grid, m: Mesh, two_sided: bool, timings: dict) -> np.ndarray:
+    """The solid-angle stages under the sweep's stage names: ``voxelize`` the clipped-area sums,
+    ``sweep`` the pyramid and its level sums, whose last pass writes the texture (``encode`` 0)."""
+    resources = []
+    try:
+        with _stage(ctx, timings, "upload"):
+            mesh_gpu = voxelize_stage.upload(ctx, grid, m, "columns")
+            resources.append(mesh_gpu)
+        with _stage(ctx, timings, "voxelize"):
+            sums = propagate_stage.area_sums(ctx, grid, mesh_gpu, two_sided)
+            resources.append(sums)
+        with _stage(ctx, timings, "sweep"):
+            texture = propagate_stage.propagate_sums(ctx, grid, sums)
+            resources.append(texture)
+        timings["encode"] = 0.0
+        with _stage(ctx, timings, "readback"):
+            data = read_volume(grid, texture)
+    finally:
+        for r in resources:
+            r.release()
+    return data

@@ -24,7 +24,7 @@ from .volume import AOVolume, load
 
 
 def bake_key(mesh: Mesh, grid: Grid, two_sided: bool, combine: str, exclude_self: bool,
-             keep_octants: bool) -> str:
+             keep_octants: bool, propagation: str = "sweep") -> str:
     payload = {
         "mesh": mesh.digest,
         "bounds": np.asarray(grid.bounds, dtype=np.float64).tobytes().hex(),
@@ -34,6 +34,8 @@ def bake_key(mesh: Mesh, grid: Grid, two_sided: bool, combine: str, exclude_self
         "exclude_self": bool(exclude_self),
         "octants": bool(keep_octants),
     }
+    if propagation != "sweep":  # keys of sweep bakes stay what they were
+        payload["propagation"] = propagation
     return hashlib.sha256(json.dumps(payload, sort_keys=True).encode()).hexdigest()
 
 

@@ -79,7 +79,7 @@ def cmd_bake(args: argparse.Namespace) -> int:
     ctx = Context(args.backend)
     volume = bake(args.mesh, args.resolution, eps=args.eps, two_sided=args.two_sided,
                   combine=args.combine, exclude_self=not args.keep_self, context=ctx,
-                  memory_budget=args.memory_budget)
+                  memory_budget=args.memory_budget, propagation=args.propagation)
     nx, ny, nz = volume.resolution
     dropped = volume.settings["dropped_faces"]
     line = (f"{Path(args.mesh).name}: {volume.settings['faces']} faces"
@@ -336,6 +336,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--keep-self", action="store_true",
                    help="keep each cell's own seed in what it sees (Willmott's published sweep: "
                    "--combine willmott --keep-self)")
+    p.add_argument("--propagation", choices=["sweep", "solid-angle"], default="sweep",
+                   help="sweep: the diagonal sweeps (default); solid-angle: the facing surface's solid "
+                   "angle on a pyramid, sees along the axes, slower")
     p.add_argument("-o", "--out", default=None, help="write the volume to OUT.npz, .ktx2, .exr or .raw (+ .json)")
     p.add_argument("--encoding", choices=ENCODING_CHOICES, default=None, help=ENCODING_HELP)
     p.add_argument("--memory-budget", default=None,

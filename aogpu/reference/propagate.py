@@ -1,0 +1,247 @@
+"""Reference solid-angle propagation (numpy, float64): clipped-area seeds, the pyramid, the sum
+over taps and the encoding, step for step like ``shaders/bake/solid_angle_*.comp``.
+The method is described in :mod:`aogpu.solid_angle`."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..grid import DIRECTION_EPSILON, Grid
+from ..solid_angle import REG, TIE, band_weight, level_shapes, tap_table, top_taps
+from .voxelize import triangles_touch_boxes
+
+_MAX_PAIRS = 1 << 20
+_MAX_VERTS = 9  # a triangle clipped by a box has at most 9 corners
+
+
+def clip_to_cells(tri: np.ndarray, lo: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Triangles (P, 3, 3) clipped to the unit cells with low corners ``lo`` (P, 3), grid
+    coordinates: area vectors (P, 3), areas (P,) and centroids (P, 3) of the clipped polygons
+    (Sutherland-Hodgman against the six faces, like ``clipToCell`` in GLSL)."""
+    n = len(tri)
+    rows = np.arange(n)
+    poly = np.zeros((n, _MAX_VERTS, 3))
+    poly[:, :3] = tri
+    count = np.full(n, 3)
+    for axis in range(3):
+        for side in (0, 1):
+            plane = lo[:, axis] + side
+            dist = (poly[:, :, axis] - plane[:, None]) * (1.0 if side == 0 else -1.0)  # >= 0 inside
+            new = np.zeros_like(poly)
+            new_count = np.zeros(n, dtype=np.int64)
+            for i in range(_MAX_VERTS):
+                valid = i < count
+                j = np.where(i + 1 < count, i + 1, 0)
+                a, b = poly[:, i], poly[rows, j]
+                da, db = dist[:, i], dist[rows, j]
+                keep = valid & (da >= 0.0)
+                slot = np.minimum(new_count, _MAX_VERTS - 1)
+                new[rows, slot] = np.where(keep[:, None], a, new[rows, slot])
+                new_count += keep
+                cross = valid & ((da >= 0.0) != (db >= 0.0))
+                with np.errstate(invalid="ignore", divide="ignore"):
+                    t = np.where(cross, da / np.where(cross, da - db, 1.0), 0.0)
+                point = a + t[:, None] * (b - a)
+                slot = np.minimum(new_count, _MAX_VERTS - 1)
+                new[rows, slot] = np.where(cross[:, None], point, new[rows, slot])
+                new_count += cross
+            poly, count = new, np.minimum(new_count, _MAX_VERTS)
+    area_vec = np.zeros((n, 3))
+    area = np.zeros(n)
+    moment = np.zeros((n, 3))
+    for i in range(1, _MAX_VERTS - 1):
+        ok = (i + 1) < count
+        c = 0.5 * np.cross(poly[:, i] - poly[:, 0], poly[:, i + 1] - poly[:, 0])
+        c = np.where(ok[:, None], c, 0.0)
+        a = np.linalg.norm(c, axis=1)
+        area_vec += c
+        area += a
+        moment += a[:, None] * (poly[:, 0] + poly[:, i] + poly[:, i + 1]) / 3.0
+    with np.errstate(invalid="ignore", divide="ignore"):
+        centroid = np.where(area[:, None] > 0.0, moment / np.where(area > 0.0, area, 1.0)[:, None], lo + 0.5)
+    return area_vec, area, centroid
+
+
+def area_seeds(grid: Grid, grid_vertices: np.ndarray, faces: np.ndarray, two_sided: bool = False) -> np.ndarray:
+    """Level 0 of the pyramid, (nz, ny, nx, 12) float64: per cell ``(P+ xyz, A)``, ``(P- xyz, 0)``,
+    ``(M xyz, 0)``, summed over the triangles' parts inside the cell. ``P+``/``P-`` are the
+    positive/negative parts of each clipped area vector (grid units: the cell's face is 1;
+    ``two_sided``: both are its absolute value), ``A`` the clipped area, ``M`` the area times
+    the centroid measured from the cell's low corner."""
+    nx, ny, nz = grid.resolution
+    res = np.array([nx, ny, nz])
+    tri = np.asarray(grid_vertices, dtype=np.float64)[faces]
+    lo = np.maximum(np.ceil(tri.min(axis=1)).astype(np.int64) - 1, 0)
+    hi = np.minimum(np.floor(tri.max(axis=1)).astype(np.int64), res - 1)
+    counts = np.prod(np.maximum(hi - lo + 1, 0), axis=1)
+    out = np.zeros((nz * ny * nx, 12))
+    start = 0
+    while start < len(tri):
+        cum = np.cumsum(counts[start:])
+        stop = start + max(1, int(np.searchsorted(cum, _MAX_PAIRS, side="right")))
+        idx = np.arange(start, stop)
+        c = counts[idx]
+        pair_tri = np.repeat(idx, c)
+        start = stop
+        if not len(pair_tri):
+            continue
+        local = np.arange(len(pair_tri)) - np.repeat(np.cumsum(c) - c, c)
+        ext = (hi - lo + 1)[pair_tri]
+        off = np.stack([local % ext[:, 0], (local // ext[:, 0]) % ext[:, 1], local // (ext[:, 0] * ext[:, 1])], axis=1)
+        cell = lo[pair_tri] + off
+        hit = triangles_touch_boxes(tri[pair_tri], cell + 0.5, 0.5)
+        cell, pt = cell[hit], pair_tri[hit]
+        vec, area, centroid = clip_to_cells(tri[pt], cell.astype(np.float64))
+        flat = (cell[:, 2] * ny + cell[:, 1]) * nx + cell[:, 0]
+        pos, neg = (np.abs(vec), np.abs(vec)) if two_sided else (np.maximum(vec, 0.0), np.maximum(-vec, 0.0))
+        values = np.zeros((len(flat), 12))
+        values[:, 0:3] = pos
+        values[:, 3] = area
+        values[:, 4:7] = neg
+        values[:, 8:11] = area[:, None] * (centroid - cell)
+        np.add.at(out, flat, values)
+    return out.reshape((nz, ny, nx, 12))
+
+
+def pool(level: np.ndarray) -> np.ndarray:
+    """The next pyramid level (ceil halves of each axis, missing children 0): areas in units of
+    the coarse face (sum / 4), moments about the coarse corner in coarse cells."""
+    nz, ny, nx = level.shape[:3]
+    padded = np.pad(level, ((0, nz % 2), (0, ny % 2), (0, nx % 2), (0, 0)))
+    out = np.zeros(((nz + 1) // 2, (ny + 1) // 2, (nx + 1) // 2, 12))
+    for cz in (0, 1):
+        for cy in (0, 1):
+            for cx in (0, 1):
+                child = padded[cz::2, cy::2, cx::2]
+                shift = np.array([cx, cy, cz], dtype=np.float64)
+                out[..., 0:8] += child[..., 0:8] * 0.25
+                out[..., 8:11] += (child[..., 8:11] + child[..., 3:4] * shift) * 0.125
+    return out
+
+
+#: Channels of a level's result per cell: the front- and back-facing solid angle per octant
+#: (F_0..7, B_0..7, in steradians) and the solid-angle-weighted direction D (xyz, then 0).
+RESULT_CHANNELS = 20
+_OCTANT_SR = np.pi / 2  # the solid angle of one octant
+
+
+def level_sum(src: np.ndarray, cell: np.ndarray, face0: np.ndarray, rec_shape: tuple, ratio: int,
+              kind: str) -> np.ndarray:
+    """One level's part (nz, ny, nx, 20) at the cell centres of the receiver grid ``rec_shape``
+    from the sources of level array ``src`` (cells ``cell`` in mesh units; receivers ``ratio``
+    times finer): per octant of the direction toward the source (bit 0 x, 1 y, 2 z set where
+    that component is positive), the solid angle of the surface facing the receiver (F) and
+    facing away (B), and D. ``kind`` picks the band weight; the top level takes every source."""
+    sz, sy, sx = src.shape[:3]
+    table, start = top_taps(src.shape[:3]) if kind == "top" else tap_table(ratio)
+    tables = {p: table[start[p]:start[p + 1]] for p in range(8)}
+    pos, area, neg, mom = src[..., 0:3], src[..., 3], src[..., 4:7], src[..., 8:11]
+    signed = pos - neg
+    both = np.minimum(pos, neg)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        centroid = np.where(area[..., None] > 0.0, mom / np.where(area > 0.0, area, 1.0)[..., None], 0.5)
+    face = np.array([cell[1] * cell[2], cell[0] * cell[2], cell[0] * cell[1]])
+    nz, ny, nx = rec_shape
+    out = np.zeros((nz, ny, nx, RESULT_CHANNELS))
+    z, y, x = np.meshgrid(np.arange(nz), np.arange(ny), np.arange(nx), indexing="ij")
+    rec = np.stack([x, y, z], -1)
+    parity = (rec[..., 0] % ratio) + 2 * (rec[..., 1] % ratio) + 4 * (rec[..., 2] % ratio) if ratio == 2 \
+        else np.zeros(rec_shape, dtype=np.int64)
+    parent = rec // ratio
+    centre = (rec + 0.5) / ratio  # receiver centre in source cells
+    for p in range(8):
+        sel = parity == p
+        if not sel.any():
+            continue
+        par, cen = parent[sel], centre[sel]
+        acc = np.zeros((len(par), RESULT_CHANNELS))
+        for t in tables[p]:
+            j = par + t
+            inside = np.all((j >= 0) & (j < np.array([sx, sy, sz])), axis=1)
+            if not inside.any():
+                continue
+            jj = j[inside]
+            a = area[jj[:, 2], jj[:, 1], jj[:, 0]]
+            live = a > 0.0
+            if not live.any():
+                continue
+            rows = np.nonzero(inside)[0][live]
+            jj = jj[live]
+            c = centroid[jj[:, 2], jj[:, 1], jj[:, 0]]
+            offset = jj + c - cen[rows]                      # in source cells
+            rho = np.sqrt((offset * offset).sum(axis=1))
+            weight = band_weight(rho, kind)
+            w = offset * cell                                 # mesh units
+            r2 = (w * w).sum(axis=1)
+            k = face * w / (r2[:, None] + REG * face0) ** 1.5
+            kd = (k * signed[jj[:, 2], jj[:, 1], jj[:, 0]]).sum(axis=1)
+            km = (np.abs(k) * both[jj[:, 2], jj[:, 1], jj[:, 0]]).sum(axis=1)
+            front = (np.maximum(0.0, -kd) + km) * weight
+            back = (np.maximum(0.0, kd) + km) * weight
+            # Octant of the direction toward the source; within TIE of a boundary plane the
+            # octants that meet there share it equally (as the shader, so rounding can't pick).
+            tie = np.abs(offset) < TIE
+            for o in range(8):
+                bits = np.array([(o >> ax) & 1 for ax in range(3)], dtype=bool)
+                share = np.prod(np.where(tie, 0.5, np.where((w > 0) == bits, 1.0, 0.0)), axis=1)
+                acc[rows, o] += front * share
+                acc[rows, 8 + o] += back * share
+            acc[rows, 16:19] += w / np.sqrt(r2)[:, None] * (0.5 * (front + back))[:, None]
+        out[sel] = acc
+    return out
+
+
+def compose(part: np.ndarray, acc: np.ndarray) -> np.ndarray:
+    """One level's part over the coarser levels' result: per octant, F and B as fractions of
+    the octant combine like independent occluders, ``1 - (1 - a)(1 - b)``; D adds."""
+    a = np.minimum(part[..., :16] / _OCTANT_SR, 1.0)
+    b = np.minimum(acc[..., :16] / _OCTANT_SR, 1.0)
+    out = part + acc
+    out[..., :16] = (1.0 - (1.0 - a) * (1.0 - b)) * _OCTANT_SR
+    return out
+
+
+def upsample(coarse: np.ndarray, shape: tuple) -> np.ndarray:
+    """Cell-centred trilinear upsampling by 2 (clamped at the edges) of (z, y, x, C) to ``shape``."""
+    out = coarse
+    for axis, n in enumerate(shape):
+        nc = out.shape[axis]
+        f = (np.arange(n) + 0.5) * 0.5 - 0.5
+        i0 = np.floor(f).astype(np.int64)
+        frac = f - i0
+        a = np.take(out, np.clip(i0, 0, nc - 1), axis=axis)
+        b = np.take(out, np.clip(i0 + 1, 0, nc - 1), axis=axis)
+        sh = [1] * out.ndim
+        sh[axis] = n
+        out = a + (b - a) * frac.reshape(sh)
+    return out
+
+
+def propagate(seeds: np.ndarray, cell_size: np.ndarray) -> np.ndarray:
+    """The composed result (nz, ny, nx, 20) at every cell of level-0 seeds (nz, ny, nx, 12):
+    the top level first, each finer level composed over the upsampled coarser result."""
+    cell = np.asarray(cell_size, dtype=np.float64)
+    face0 = np.array([cell[1] * cell[2], cell[0] * cell[2], cell[0] * cell[1]])
+    shapes = level_shapes(seeds.shape[:3])
+    levels = [np.asarray(seeds, dtype=np.float64)]
+    for _ in shapes[1:]:
+        levels.append(pool(levels[-1]))
+    top = len(levels) - 1
+    acc = None
+    for lvl in range(top, 0, -1):
+        part = level_sum(levels[lvl], cell * 2 ** lvl, face0, shapes[lvl - 1], 2, "top" if lvl == top else "middle")
+        acc = part if acc is None else compose(part, upsample(acc, shapes[lvl - 1]))
+    first = level_sum(levels[0], cell, face0, shapes[0], 1, "top" if top == 0 else "first")
+    return first if acc is None else compose(first, acc)
+
+
+def encode(field: np.ndarray) -> np.ndarray:
+    """The composed result (nz, ny, nx, 20) to the stored ``(D_hat * W, W)``: per octant the
+    larger of front and back (a closed occluder shows both, an open sheet one, and a receiver
+    inside a closed mesh sees back faces all round), ``W`` their sum over ``4 pi``."""
+    v = np.minimum(np.maximum(field[..., 0:8], field[..., 8:16]), _OCTANT_SR)
+    w = np.clip(v.sum(axis=-1) / (4.0 * np.pi), 0.0, 1.0)
+    d = field[..., 16:19]
+    length = np.linalg.norm(d, axis=-1)
+    xyz = d * (w / np.maximum(length, DIRECTION_EPSILON))[..., None]
+    return np.concatenate([xyz, w[..., None]], axis=-1)

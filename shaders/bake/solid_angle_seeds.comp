@@ -1,0 +1,114 @@
+#version 430
+// Solid-angle propagation, level 0: the clipped area of each triangle in each cell it
+// touches, summed per cell. One invocation per (triangle, grid column) pair, laid out like
+// voxelize_columns.comp (same upload). Per touched cell the triangle is clipped to the cell
+// (Sutherland-Hodgman, six faces) and the cell gets, in fixed point by uint atomicAdd:
+// the positive and negative parts of the clipped area vector (grid units), the area, and
+// area * centroid from the cell's low corner. Mirrors aogpu.reference.propagate.area_seeds.
+#include "bake/voxelize_common.glsl"
+
+layout(local_size_x = 64) in;
+
+struct Triangle {
+    vec4 a;      // xyz: corner in grid coordinates; w: projection axis (0, 1, 2)
+    vec4 b;      // xyz: corner; w: first column u
+    vec4 c;      // xyz: corner; w: first column v
+    vec4 n;      // xyz: unit normal in mesh space; w: number of columns along u
+};
+
+layout(std430, binding = 2) readonly buffer Triangles { Triangle tris[]; };
+layout(std430, binding = 3) readonly buffer PairStart { uint pairStart[]; };  // F + 1 entries
+layout(std430, binding = 0) buffer Sums { uint sums[]; };                     // [cell][12], fixed point
+
+uniform uint u_pairs;
+uniform int u_triangles;
+uniform float u_fixed_scale;
+
+#ifndef AO_TWO_SIDED
+#define AO_TWO_SIDED 0
+#endif
+
+float depthOf(vec3 p, int axis) { return axis == 0 ? p.x : (axis == 1 ? p.y : p.z); }
+
+void addFixed(int base, int channel, float value)
+{
+    uint q = uint(value * u_fixed_scale + 0.5);
+    if (q != 0u)
+        atomicAdd(sums[base + channel], q);
+}
+
+void main()
+{
+    uint pair = gl_GlobalInvocationID.x + gl_GlobalInvocationID.y * gl_NumWorkGroups.x * gl_WorkGroupSize.x;
+    if (pair >= u_pairs)
+        return;
+    int lo = 0, hi = u_triangles - 1;
+    while (lo < hi) {
+        int mid = (lo + hi + 1) >> 1;
+        if (pairStart[mid] <= pair) lo = mid; else hi = mid - 1;
+    }
+    Triangle t = tris[lo];
+    int axis = int(t.a.w);
+    int local = int(pair - pairStart[lo]);
+    int cols = int(t.n.w);
+    ivec2 pix = ivec2(int(t.b.w) + local % cols, int(t.c.w) + local / cols);
+    vec3 a = t.a.xyz, b = t.b.xyz, c = t.c.xyz;
+
+    // The column's cells the triangle can reach (as voxelizeColumn): its depth range.
+    int depthRes = int(depthOf(vec3(u_res), axis));
+    int k0 = max(int(ceil(min(depthOf(a, axis), min(depthOf(b, axis), depthOf(c, axis))))) - 1, 0);
+    int k1 = min(int(floor(max(depthOf(a, axis), max(depthOf(b, axis), depthOf(c, axis))))), depthRes - 1);
+    for (int k = k0; k <= k1; ++k) {
+        ivec3 cell = cellFromPlane(pix, k, axis);
+        if (!triangleTouchesBox(vec3(cell) + 0.5, 0.5, a, b, c))
+            continue;
+        vec3 poly[9];
+        vec3 next[9];
+        poly[0] = a; poly[1] = b; poly[2] = c;
+        int count = 3;
+        for (int plane = 0; plane < 6; ++plane) {
+            int ax = plane >> 1;
+            float bound = float(cell[ax]) + float(plane & 1);
+            float sgn = (plane & 1) == 0 ? 1.0 : -1.0;
+            int n = 0;
+            for (int i = 0; i < count; ++i) {
+                vec3 p = poly[i];
+                vec3 q = poly[i + 1 < count ? i + 1 : 0];
+                float dp = (p[ax] - bound) * sgn;
+                float dq = (q[ax] - bound) * sgn;
+                if (dp >= 0.0 && n < 9)
+                    next[n++] = p;
+                if ((dp >= 0.0) != (dq >= 0.0) && n < 9)
+                    next[n++] = p + (dp / (dp - dq)) * (q - p);
+            }
+            count = n;
+            for (int i = 0; i < n; ++i)
+                poly[i] = next[i];
+        }
+        vec3 areaVec = vec3(0.0);
+        float area = 0.0;
+        vec3 moment = vec3(0.0);
+        for (int i = 1; i + 1 < count; ++i) {
+            vec3 cr = 0.5 * cross(poly[i] - poly[0], poly[i + 1] - poly[0]);
+            float ai = length(cr);
+            areaVec += cr;
+            area += ai;
+            moment += ai * (poly[0] + poly[i] + poly[i + 1]) * (1.0 / 3.0);
+        }
+        if (area <= 0.0)
+            continue;
+        int base = ((cell.z * u_res.y + cell.y) * u_res.x + cell.x) * 12;
+#if AO_TWO_SIDED
+        vec3 pos = abs(areaVec), neg = abs(areaVec);
+#else
+        vec3 pos = max(areaVec, 0.0), neg = max(-areaVec, 0.0);
+#endif
+        vec3 m = moment - area * vec3(cell);  // area * (centroid - corner)
+        for (int i = 0; i < 3; ++i) {
+            addFixed(base, i, pos[i]);
+            addFixed(base, 4 + i, neg[i]);
+            addFixed(base, 8 + i, max(m[i], 0.0));
+        }
+        addFixed(base, 3, area);
+    }
+}
