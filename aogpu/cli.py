@@ -284,7 +284,8 @@ def _default_meshes() -> Path:
 
 
 def cmd_bench_accuracy(args: argparse.Namespace) -> int:
-    from .bench.accuracy import Settings, default_methods, find_meshes, run, to_markdown, write_reports
+    from .bench.accuracy import Settings, default_methods, find_meshes, run, run_plate, to_markdown, write_reports
+    from .bench.plate import plate_markdown
     from .gl.context import Context
 
     folder = Path(args.meshes) if args.meshes else _default_meshes()
@@ -304,9 +305,14 @@ def cmd_bench_accuracy(args: argparse.Namespace) -> int:
     ctx = Context(args.backend)
     rows, info = run(find_meshes(folder, names), default_methods(args.quick), settings, ctx,
                      progress=not args.no_progress, ups=ups)
-    paths = write_reports(rows, info, Path(args.out))
+    # The plate test at the resolutions of the goal (32 and 64) that this run has; --quick: its own.
+    plate_res = [r for r in settings.resolutions if r >= 32] or list(settings.resolutions)
+    plate = run_plate(ctx, plate_res) if not args.no_plate else None
+    paths = write_reports(rows, info, Path(args.out), plate=plate)
     if not args.no_table:
         print(to_markdown(rows, info).split("### All results")[0].rstrip())
+        if plate:
+            print("\n" + plate_markdown(plate).rstrip())
     print(f"GL_RENDERER: {ctx.renderer} -> {paths['md']}, {paths['csv']}, {paths['png']}")
     return 0
 
@@ -389,6 +395,7 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("-o", "--out", default="bench-out", help="output folder (default bench-out)")
     b.add_argument("--no-progress", action="store_true", help="no progress bar")
     b.add_argument("--no-table", action="store_true", help="do not print the summary table")
+    b.add_argument("--no-plate", action="store_true", help="skip the plate test (analytic truth)")
     b.set_defaults(func=cmd_bench_accuracy)
     # Listed for --help; main() hands their arguments over before parsing.
     bench_sub.add_parser("render", help="render pass with and without the AO term (its own --help)")

@@ -116,15 +116,25 @@ DEFAULT_METHOD = "scaled-xself"
 STRONG_BASELINE = "raycast-64@n1"
 
 
+#: The solid-angle propagation (``bake(propagation="solid-angle")``, :mod:`aogpu.propagate`).
+SOLID_ANGLE = Method("solid-angle", "sweep", {"propagation": "solid-angle"})
+
+#: Methods of the plate test (:mod:`aogpu.bench.plate`), by label: the default, Willmott's
+#: published sweep and the solid-angle propagation.
+PLATE_METHODS = {DEFAULT_METHOD: {}, "willmott": {"combine": "willmott", "exclude_self": False},
+                 "solid-angle": {"propagation": "solid-angle"}}
+
+
 def default_methods(quick: bool = False) -> list[Method]:
     if quick:
         sweeps = [m for m in sweep_variants() if m.name in ("willmott", "willmott-xself", DEFAULT_METHOD)]
-        methods = list(dict.fromkeys(sweeps)) + raycast_methods((16,))
+        methods = list(dict.fromkeys(sweeps)) + [SOLID_ANGLE] + raycast_methods((16,))
     else:
-        methods = sweep_variants() + raycast_methods() + raycast_methods(front_only=True)
+        methods = sweep_variants() + [SOLID_ANGLE] + raycast_methods() + raycast_methods(front_only=True)
         # The lookup offset along the normal, for the published sweep and every baseline.
         methods += [m.with_(offset=off) for off in (0.5, 1.0) for m in methods
-                    if m.family == "raycast" or m.name in ("willmott", "willmott-xself", "average", "blend-xself", DEFAULT_METHOD)]
+                    if m.family == "raycast" or m.name in ("willmott", "willmott-xself", "average", "blend-xself",
+                                                           DEFAULT_METHOD, SOLID_ANGLE.name)]
     extra = []
     for mode in evaluations():
         if mode != "exact":
@@ -323,7 +333,7 @@ PLOT_METHODS: Optional[tuple[str, ...]] = (
     "willmott", "willmott-xself", "willmott-2s-xself", "average", "average-xself", "max", "blend",
     "blend-xself", "scaled", "scaled-xself", "scaled-xself@n0.5",
     "willmott@n0.5", "raycast-16", "raycast-64", "raycast-256", "raycast-16@n1", "raycast-64@n1",
-    "raycast-256@n1", "raycast-front-64",
+    "raycast-256@n1", "raycast-front-64", "solid-angle",
 )
 
 
@@ -376,7 +386,19 @@ def plot(rows: list[dict], path: Path, renderer: str, y_max: float = 0.3) -> Non
     plt.close(fig)
 
 
-def write_reports(rows: list[dict], info: dict, out_dir: Path) -> dict[str, Path]:
+def run_plate(ctx, resolutions: Sequence[int], methods: Optional[dict] = None) -> list[dict]:
+    """The plate test (:mod:`aogpu.bench.plate`) for ``methods`` (default :data:`PLATE_METHODS`)."""
+    from ..bake import bake
+    from .plate import plate_rows
+
+    def bake_fn(vertices, faces, res, bounds, **params):
+        return bake((vertices, faces), res, bounds=bounds, context=ctx, **params)
+
+    return plate_rows(bake_fn, methods or PLATE_METHODS, resolutions)
+
+
+def write_reports(rows: list[dict], info: dict, out_dir: Path,
+                  plate: Optional[list[dict]] = None) -> dict[str, Path]:
     if not out_dir.is_dir():
         try:
             out_dir.mkdir(parents=True)
@@ -390,7 +412,20 @@ def write_reports(rows: list[dict], info: dict, out_dir: Path) -> dict[str, Path
         tmp.write_text(to_csv(rows))
     with atomic_path(paths["json"]) as tmp:
         tmp.write_text(json.dumps({"info": info, "rows": rows}, indent=1))
+    markdown = to_markdown(rows, info)
+    if plate:
+        from .plate import plate_markdown
+
+        markdown += "\n" + plate_markdown(plate)
+        paths["plate_csv"] = out_dir / "plate.csv"
+        buf = io.StringIO()
+        w = csv.DictWriter(buf, fieldnames=list(plate[0]), lineterminator="\n")
+        w.writeheader()
+        for r in plate:
+            w.writerow({k: (f"{v:.6g}" if isinstance(v, float) else v) for k, v in r.items()})
+        with atomic_path(paths["plate_csv"]) as tmp:
+            tmp.write_text(buf.getvalue())
     with atomic_path(paths["md"]) as tmp:
-        tmp.write_text(to_markdown(rows, info))
+        tmp.write_text(markdown)
     plot(rows, paths["png"], info["renderer"])
     return paths

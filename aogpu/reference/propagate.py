@@ -186,7 +186,8 @@ def level_sum(src: np.ndarray, cell: np.ndarray, face0: np.ndarray, rec_shape: t
                 share = np.prod(np.where(tie, 0.5, np.where((w > 0) == bits, 1.0, 0.0)), axis=1)
                 acc[rows, o] += front * share
                 acc[rows, 8 + o] += back * share
-            acc[rows, 16:19] += w / np.sqrt(r2)[:, None] * (0.5 * (front + back))[:, None]
+            # A source centred on the receiver (w = 0) subtends nothing here (k = 0): no NaN.
+            acc[rows, 16:19] += w / np.sqrt(np.maximum(r2, 1e-30))[:, None] * (0.5 * (front + back))[:, None]
         out[sel] = acc
     return out
 

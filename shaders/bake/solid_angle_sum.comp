@@ -127,7 +127,7 @@ void main()
                 back[o] += b * share;
             }
         }
-        dir += w * (0.5 * (f + b) / sqrt(r2));
+        dir += w * (0.5 * (f + b) * inversesqrt(max(r2, 1e-30)));  // w = 0: k = 0, nothing
     }
     vec4 part[5];
     part[0] = vec4(front[0], front[1], front[2], front[3]);

@@ -1,0 +1,112 @@
+"""The solid-angle propagation (``propagation="solid-angle"``): GPU against its numpy mirror,
+and the properties the method rests on."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import trimesh
+
+import aogpu
+from aogpu.bake import make_grid
+from aogpu.errors import GridError
+from aogpu.mesh import load_mesh
+from aogpu.propagate import area_sums
+from aogpu.reference import propagate as ref
+from aogpu.solid_angle import FIXED_SCALE, band_weight, level_shapes, tap_table
+from aogpu.voxelize import grid_vertices, upload
+
+
+def _plate(h=0.5):
+    box = trimesh.creation.box((1.0, 0.02, 1.0))
+    box.apply_translation((0.0, h, 0.0))
+    return box, np.array([[-2.0, -0.5, -2.0], [2.0, h + 2.0, 2.0]])
+
+
+def _sphere():
+    s = trimesh.creation.icosphere(2, 0.5)
+    s.apply_translation((0.1, 0.8, -0.05))
+    return s, np.array([[-1.3, -0.4, -1.2], [1.4, 2.0, 1.1]])
+
+
+@pytest.mark.parametrize("case", ["plate", "sphere"])
+@pytest.mark.parametrize("two_sided", [False, True])
+def test_area_sums_match_reference(ctx, case, two_sided):
+    mesh, bounds = _plate() if case == "plate" else _sphere()
+    m = load_mesh(mesh)
+    grid = make_grid(m, (14, 11, 13), bounds=bounds)
+    gpu = upload(ctx, grid, m, "columns")
+    try:
+        sums = area_sums(ctx, grid, gpu, two_sided)
+        got = np.frombuffer(sums.read(), dtype=np.uint32).reshape(grid.shape + (12,)) / FIXED_SCALE
+        sums.release()
+    finally:
+        gpu.release()
+    want = ref.area_seeds(grid, grid_vertices(grid, m), m.faces, two_sided)
+    assert want[..., 3].sum() > 0
+    # Fixed point rounds each (triangle, cell) part by 2^-21; the sphere's cells hold ~10 parts.
+    np.testing.assert_allclose(got, want, atol=2e-5)
+
+
+@pytest.mark.parametrize("case", ["plate", "sphere"])
+def test_gpu_matches_reference(ctx, case):
+    mesh, bounds = _plate() if case == "plate" else _sphere()
+    res = (20, 15, 18)
+    gpu = aogpu.bake(mesh, res, bounds=bounds, context=ctx, propagation="solid-angle")
+    cpu = aogpu.reference.bake(mesh, res, bounds=bounds, propagation="solid-angle")
+    assert gpu.settings["propagation"] == cpu.settings["propagation"] == "solid-angle"
+    assert cpu.data[..., 3].max() > 0.1
+    np.testing.assert_allclose(gpu.data, cpu.data, atol=1e-4)
+
+
+def test_clipped_areas_tile_the_triangle(rng):
+    """Clipped to every cell it touches, a triangle's parts add up to the whole: its area
+    vector and its area (so no cell counts a face twice, as closed coverage does)."""
+    tri = rng.uniform(0.0, 4.0, size=(1, 3, 3))
+    cells = np.stack(np.meshgrid(*[np.arange(-1, 5)] * 3, indexing="ij"), -1).reshape(-1, 3).astype(float)
+    vec, area, _ = ref.clip_to_cells(np.repeat(tri, len(cells), axis=0), cells)
+    whole = 0.5 * np.cross(tri[0, 1] - tri[0, 0], tri[0, 2] - tri[0, 0])
+    np.testing.assert_allclose(vec.sum(axis=0), whole, rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(area.sum(), np.linalg.norm(whole), rtol=1e-9)
+
+
+def test_bands_sum_to_one():
+    """The level weights are a partition of unity over distance (the pyramid neither drops
+    nor doubles a source): first + middles + top = 1 at every distance."""
+    rho = np.linspace(0.0, 200.0, 4001)
+    levels = 6
+    total = band_weight(rho, "first") + band_weight(rho / 2 ** levels, "top")
+    for lvl in range(1, levels):
+        total += band_weight(rho / 2 ** lvl, "middle")
+    np.testing.assert_allclose(total, 1.0, atol=1e-12)
+
+
+def test_tap_tables_reach_far_and_skip_self():
+    t1, start1 = tap_table(1)
+    run = t1[start1[0]:start1[1]]
+    assert not np.any(np.all(run == 0, axis=1))
+    assert np.abs(run).max() == 3
+    t2, start2 = tap_table(2)
+    assert len(start2) == 9 and start2[-1] == len(t2)
+    assert level_shapes((32, 32, 32))[-1] == (2, 2, 2)
+
+
+def test_sphere_solid_angle_is_exact_without_shadowing():
+    """One closed convex occluder: the facing surface's solid angle, summed, is the sphere's
+    solid angle (the sweep's random walk gives 0.006 here at 32^3)."""
+    s = trimesh.creation.icosphere(4, 0.5)
+    s.apply_translation((0.0, 1.5, 0.0))
+    vol = aogpu.reference.bake(s, 24, bounds=[[-2, -0.5, -2], [2, 3.5, 2]], propagation="solid-angle")
+    truth = 0.5 ** 2 / 1.5 ** 2  # form factor of a sphere straight above: sin^2(alpha)
+    occ = vol.occlusion(np.zeros((1, 3)), np.array([[0.0, 1.0, 0.0]]))[0]
+    assert abs(occ - truth) < 0.03
+
+
+def test_bad_propagation_is_refused(ctx):
+    box, bounds = _plate()
+    with pytest.raises(GridError, match="unknown propagation"):
+        aogpu.bake(box, 8, bounds=bounds, context=ctx, propagation="rays")
+    with pytest.raises(GridError, match="no swept octants"):
+        aogpu.bake(box, 8, bounds=bounds, context=ctx, propagation="solid-angle", keep_octants=True)
+    with pytest.raises(GridError, match="unknown propagation"):
+        aogpu.reference.bake(box, 8, bounds=bounds, propagation="rays")
