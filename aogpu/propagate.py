@@ -14,7 +14,7 @@ import numpy as np
 
 from .gl.context import Context
 from .grid import Grid
-from .solid_angle import FAR, FIXED_SCALE, NEAR, REG, VEC4_PER_CELL, level_shapes, tap_table, top_taps
+from .solid_angle import FAR, FIXED_SCALE, NEAR, REG, VEC4_PER_CELL, block_table, level_shapes, top_taps
 from .voxelize import MeshUpload
 
 #: Names accepted by ``bake(propagation=...)``: the diagonal sweeps, or this stage.
@@ -93,13 +93,22 @@ def propagate_sums(ctx: Context, grid: Grid, sums: moderngl.Buffer) -> moderngl.
         owned += levels
         tables = {}
 
-        def tap_buffer(key, table_start):
-            table, start = table_start
-            padded = np.zeros((max(len(table), 1), 4), dtype=np.int32)
-            padded[:len(table), :3] = table
+        def int4_buffer(rows: np.ndarray) -> moderngl.Buffer:
+            padded = np.zeros((max(len(rows), 1), 4), dtype=np.int32)
+            padded[:len(rows), :rows.shape[1]] = rows
             buf = gl.buffer(padded.tobytes())
             owned.append(buf)
-            tables[key] = (buf, start)
+            return buf
+
+        def table_for(key):
+            # Top: every source, no groups. Else the taps grouped by the next level's cells.
+            if key not in tables:
+                if key[0] == "top":
+                    taps_, start = top_taps(shapes[key[1]])
+                    tables[key] = (int4_buffer(taps_), start, None, None)
+                else:
+                    taps_, blocks, block_start = block_table(key[0])
+                    tables[key] = (int4_buffer(taps_), np.zeros(9, np.int32), int4_buffer(blocks), block_start)
             return tables[key]
 
         texture = gl.texture3d(grid.resolution, 4, dtype="f4")
@@ -112,17 +121,21 @@ def propagate_sums(ctx: Context, grid: Grid, sums: moderngl.Buffer) -> moderngl.
             kind = 2 if lvl == top else (0 if lvl == 0 else 1)
             ratio = 1 if lvl == 0 else 2
             rec_shape = shapes[lvl - 1] if lvl else shapes[0]
-            if kind == 2:
-                taps_buf, start = tap_buffer(("top", lvl), top_taps(shapes[lvl]))
-            else:
-                taps_buf, start = tables.get(ratio) or tap_buffer(ratio, tap_table(ratio))
+            taps_buf, start, blocks_buf, block_start = table_for(("top", lvl) if kind == 2 else (ratio,))
             acc_mode = 0 if acc is None else (2 if lvl == 0 else 1)
-            defines = {"SA_KIND": kind, "SA_ACC": acc_mode, "SA_ENCODE": int(lvl == 0)}
+            defines = {"SA_KIND": kind, "SA_ACC": acc_mode, "SA_ENCODE": int(lvl == 0),
+                       "SA_BLOCKS": int(blocks_buf is not None)}
             shader = ctx.compute("bake/solid_angle_sum.comp", defines)
             shader["u_src_res"].value = _res(shapes[lvl])
             shader["u_rec_res"].value = _res(rec_shape)
             shader["u_ratio"].value = ratio
-            shader["u_tap_start"].value = [int(s) for s in start]
+            if blocks_buf is None:
+                shader["u_tap_start"].value = [int(s) for s in start]
+            else:
+                shader["u_block_start"].value = [int(s) for s in block_start]
+                shader["u_occ_res"].value = _res(shapes[lvl + 1])
+                blocks_buf.bind_to_storage_buffer(4)
+                levels[lvl + 1].bind_to_storage_buffer(5)
             shader["u_cell"].value = tuple(float(c) for c in cell * 2 ** lvl)
             shader["u_face0"].value = tuple(float(f) for f in face0)
             shader["u_near"].value = NEAR
@@ -142,7 +155,10 @@ def propagate_sums(ctx: Context, grid: Grid, sums: moderngl.Buffer) -> moderngl.
                 result = gl.buffer(reserve=16 * 5 * int(np.prod(rec_shape)))
                 owned.append(result)
                 result.bind_to_storage_buffer(3)
-            shader.run(*_groups(rec_shape))
+            mod = 2 * ratio if blocks_buf is not None else 2
+            shader["u_class_mod"].value = mod
+            gx, gy, gz = _groups(tuple(-(-n // mod) for n in rec_shape))
+            shader.run(gx, gy, gz * mod ** 3)
             gl.memory_barrier()
             if lvl:
                 acc, acc_shape = result, rec_shape

@@ -93,3 +93,34 @@ def top_taps(src_shape: tuple[int, int, int]) -> tuple[np.ndarray, np.ndarray]:
     t = np.stack(np.meshgrid(r, r, r, indexing="ij"), -1).reshape(-1, 3)[:, ::-1].astype(np.int32)
     start = np.arange(9, dtype=np.int32) * len(t)
     return np.concatenate([t] * 8), start
+
+
+def block_table(ratio: int, reach: float = FAR) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`tap_table`'s taps grouped by the cell of the next level up that holds their
+    source, so the shader skips a whole group when that cell is empty (empty sources add
+    nothing: the result is the same). The group of tap ``t`` is ``floor((q + t) / 2)`` from the
+    receiver's grandparent, with ``q`` the parent's index mod 2, so there is one table per
+    (receiver parity ``p``, parent parity ``q``), combination ``p + 8 q``.
+
+    Returns taps (T, 3) int32, blocks (B, 4) int32 ``(offset xyz, first tap)`` with one
+    sentinel block closing each combination, and the first block of each combination (65,).
+    """
+    taps_out, blocks, block_start = [], [], [0]
+    n_taps = 0
+    for combo in range(64):
+        p, q = combo & 7, combo >> 3
+        t = taps(ratio, (p & 1, (p >> 1) & 1, (p >> 2) & 1), reach)
+        qv = np.array([q & 1, (q >> 1) & 1, (q >> 2) & 1])
+        group = np.floor_divide(qv + t, 2)
+        keys, inverse = np.unique(group, axis=0, return_inverse=True)
+        order = np.argsort(inverse.ravel(), kind="stable")
+        t, inverse = t[order], inverse.ravel()[order]
+        for k, key in enumerate(keys):
+            members = t[inverse == k]
+            blocks.append((*key, n_taps))
+            taps_out.append(members)
+            n_taps += len(members)
+        blocks.append((0, 0, 0, n_taps))  # sentinel: where the last block's taps end
+        block_start.append(len(blocks))
+    return (np.concatenate(taps_out).astype(np.int32), np.array(blocks, dtype=np.int32),
+            np.array(block_start, dtype=np.int32))
