@@ -214,7 +214,7 @@ def cmd_bench_stages(args: argparse.Namespace) -> int:
     for m in meshes:
         if not m.is_file():
             raise OutputError(f"benchmark mesh not found: {m}")
-    print(bench_main(meshes, args.resolutions, args.repeats, args.backend))
+    print(bench_main(meshes, args.resolutions, args.repeats, args.backend, args.propagation))
     return 0
 
 def _add_view_options(p: argparse.ArgumentParser) -> None:
@@ -373,6 +373,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("meshes", nargs="+", help="mesh files")
     p.add_argument("-r", "--resolutions", type=int, nargs="+", default=[32, 64])
     p.add_argument("-n", "--repeats", type=int, default=20)
+    p.add_argument("--propagation", nargs="+", choices=["sweep", "solid-angle"], default=["sweep"],
+                   help="bake(propagation=...) to time, one row each (default sweep)")
     p.set_defaults(func=cmd_bench_stages)
     p = bench_sub.add_parser("speed", help="stages, dispatch strategies, scaling, skips and cold start")
     p.add_argument("meshes", nargs="*", help="mesh files (default: ../shared/meshes)")

@@ -60,42 +60,45 @@ def cold_start(backend: str | None = None, shader_cache: bool = True) -> dict:
 
 
 def stage_table(meshes: Sequence[Path], resolutions: Iterable[int], repeats: int = 20,
-                backend: str | None = None) -> tuple[list[dict], str]:
-    """Rows of median stage times (ms) with min and spread of the totals; also GL_RENDERER."""
+                backend: str | None = None, propagations: Sequence[str] = ("sweep",)) -> tuple[list[dict], str]:
+    """Rows of median stage times (ms) with min and spread of the totals; also GL_RENDERER.
+    One row per mesh, resolution and ``bake(propagation=...)``."""
     ctx = Context(backend)
     rows = []
     try:
         for path in meshes:
             mesh = load_mesh(path)
             for res in resolutions:
-                bake(mesh, res, context=ctx)  # warm-up: compiles variants, faults in memory
-                runs = [bake(mesh, res, context=ctx).timings for _ in range(repeats)]
-                row = {"mesh": mesh.name, "faces": len(mesh.faces), "res": res}
-                for stage in STAGES + ("total",):
-                    row[stage] = statistics.median(r[stage] for r in runs) * 1e3
-                totals = sorted(r["total"] * 1e3 for r in runs)
-                row["min"] = totals[0]
-                row["spread"] = totals[-1] - totals[0]
-                rows.append(row)
+                for prop in propagations:
+                    bake(mesh, res, context=ctx, propagation=prop)  # warm-up: compiles variants, faults in memory
+                    runs = [bake(mesh, res, context=ctx, propagation=prop).timings for _ in range(repeats)]
+                    row = {"mesh": mesh.name, "faces": len(mesh.faces), "res": res, "propagation": prop}
+                    for stage in STAGES + ("total",):
+                        row[stage] = statistics.median(r[stage] for r in runs) * 1e3
+                    totals = sorted(r["total"] * 1e3 for r in runs)
+                    row["min"] = totals[0]
+                    row["spread"] = totals[-1] - totals[0]
+                    rows.append(row)
         return rows, ctx.renderer
     finally:
         ctx.release()
 
 
 def format_table(rows: list[dict]) -> str:
-    cols = ["mesh", "faces", "res"] + list(STAGES) + ["total", "min", "spread"]
+    cols = ["mesh", "faces", "res", "propagation"] + list(STAGES) + ["total", "min", "spread"]
     head = "| " + " | ".join(cols) + " |"
     sep = "|" + "|".join("---" for _ in cols) + "|"
     lines = [head, sep]
     for r in rows:
-        cells = [str(r["mesh"]), str(r["faces"]), f"{r['res']}³"]
-        cells += [f"{r[c]:.2f}" for c in cols[3:]]
+        cells = [str(r["mesh"]), str(r["faces"]), f"{r['res']}³", r["propagation"]]
+        cells += [f"{r[c]:.2f}" for c in cols[4:]]
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines)
 
 
-def main(meshes: Sequence[Path], resolutions: Sequence[int], repeats: int, backend: str | None) -> str:
-    rows, renderer = stage_table(meshes, resolutions, repeats, backend)
+def main(meshes: Sequence[Path], resolutions: Sequence[int], repeats: int, backend: str | None,
+         propagations: Sequence[str] = ("sweep",)) -> str:
+    rows, renderer = stage_table(meshes, resolutions, repeats, backend, propagations)
     out = [f"GL_RENDERER: {renderer}"]
     for cache in (False, True):
         cold = cold_start(backend, shader_cache=cache)
