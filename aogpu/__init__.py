@@ -11,13 +11,30 @@ from .gl.context import Context  # noqa: E402
 from .mesh import Mesh, load_mesh  # noqa: E402
 from .grid import CellSize, Grid, Longest, OCTANT_SIGNS  # noqa: E402
 from .volume import AOVolume, load  # noqa: E402
+from .options import BakeOptions  # noqa: E402
 from .cache import BakeCache  # noqa: E402
 from .bake import bake  # noqa: E402
-from . import reference  # noqa: E402,F401  (aogpu.reference.bake, the numpy mirror)
+from .mesh import prepare  # noqa: E402
+
+
+#: Loaded on first use, because a single bake never needs them: the numpy mirror of every
+#: stage, and the batch bake (concurrent.futures imports logging, ~20 ms).
+_LAZY = {"reference": (".reference", None), "batch": (".batch", None), "bake_many": (".batch", "bake_many")}
+
+
+def __getattr__(name: str):
+    if name in _LAZY:
+        import importlib
+
+        module_name, attribute = _LAZY[name]
+        module = importlib.import_module(module_name, __name__)
+        return module if attribute is None else getattr(module, attribute)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
 
 __all__ = [
-    "AOVolume", "AogpuError", "BakeCache", "CellSize", "Context", "ContextError", "GPUError", "Grid",
+    "AOVolume", "AogpuError", "BakeCache", "BakeOptions", "CellSize", "Context", "ContextError", "GPUError", "Grid",
     "GridError", "Longest", "Mesh", "MeshError", "OCTANT_SIGNS", "OutputError", "SceneError",
-    "ShaderError", "VolumeFileError", "bake", "load", "load_mesh",
+    "ShaderError", "VolumeFileError", "bake", "bake_many", "load", "load_mesh", "prepare",
     "__version__",
 ]

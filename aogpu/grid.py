@@ -46,6 +46,10 @@ DIRECTION_EPSILON = 1e-4
 #: ``shaders/bake/combine.glsl``.
 COMBINE_MODES = ("willmott", "average", "max", "blend", "scaled")
 
+#: How occlusion spreads through the grid (``BakeOptions.propagation``): the diagonal sweeps,
+#: or the solid-angle propagation of :mod:`aogpu.propagate`.
+PROPAGATIONS = ("sweep", "solid-angle")
+
 #: ``scaled`` is Willmott's combine at this many cells per axis; see :func:`combine_lambda`.
 SCALED_REFERENCE_CELLS = 16
 
@@ -54,6 +58,11 @@ SCALED_REFERENCE_CELLS = 16
 #: recurrence at 16, 32 and 64 cells, and, unlike it, no worse at 64 than at 32 on average.
 DEFAULT_COMBINE = "scaled"
 DEFAULT_EXCLUDE_SELF = True
+
+#: The voxeliser's two layouts (identical results; see :mod:`aogpu.voxelize`).
+VOXELIZE_METHODS = ("raster", "columns")
+#: The sweep's two layouts (identical results; see :mod:`aogpu.sweep`).
+SWEEP_METHODS = ("rows", "planes")
 
 
 def combine_lambda(resolution: "Resolution") -> float:

@@ -13,12 +13,9 @@ import moderngl
 import numpy as np
 
 from .gl.context import Context
-from .grid import Grid
+from .grid import PROPAGATIONS, Grid  # noqa: F401  (PROPAGATIONS re-exported)
 from .solid_angle import FAR, FIXED_SCALE, NEAR, REG, VEC4_PER_CELL, block_table, level_shapes, top_taps
 from .voxelize import MeshUpload
-
-#: Names accepted by ``bake(propagation=...)``: the diagonal sweeps, or this stage.
-PROPAGATIONS = ("sweep", "solid-angle")
 
 
 def _groups(shape_zyx: tuple) -> tuple[int, int, int]:

@@ -30,13 +30,16 @@ import numpy as np
 
 from .errors import GridError
 from .gl.context import Context
-from .grid import Grid, N_OCTANTS
+from .grid import VOXELIZE_METHODS, Grid, N_OCTANTS
 from .mesh import Mesh
 
-VOXELIZE_METHODS = ("raster", "columns")
 
 #: Farthest a vertex may lie from the grid, in cells: float32's integers are exact to 2^24.
 MAX_GRID_COORDINATE = float(2**24)
+
+#: Up to this many (triangle, column) pairs the columns voxeliser gets a per-pair triangle
+#: index (4 bytes a pair, 64 MiB at most) instead of a binary search per invocation.
+MAX_INDEXED_PAIRS = 2**24
 
 
 @dataclass
@@ -47,6 +50,10 @@ class MeshUpload:
     n_faces: int
     buffers: dict[str, moderngl.Buffer]
     n_pairs: int = 0
+
+    @property
+    def nbytes(self) -> int:
+        return sum(b.size for b in self.buffers.values())
 
     def release(self) -> None:
         for b in self.buffers.values():
@@ -109,21 +116,30 @@ def column_pairs(grid: Grid, tri: np.ndarray, normals: np.ndarray) -> tuple[np.n
     """Per triangle (F, 3, 3) in grid coordinates with mesh-space unit ``normals`` (F, 3):
     projection axis (F,), first column (F, 2) and column counts (F, 2), int64 -- the columns
     of the closed box in the projection plane, clipped to the grid."""
+    # Everything runs on contiguous per-axis arrays: on (F, 3) slices, and with
+    # take_along_axis, the same arithmetic costs several times more.
+    cell = grid.cell_size
+    an = [np.abs(np.ascontiguousarray(normals[:, k]) * cell[k]) for k in range(3)]
     # The grid-space normal is the mesh-space one scaled by the cell size; its largest
     # component picks the axis that makes the fewest cells per column (any axis is correct).
-    an = np.abs(normals * grid.cell_size)
-    axis = np.where((an[:, 0] >= an[:, 1]) & (an[:, 0] >= an[:, 2]), 0, np.where(an[:, 1] >= an[:, 2], 1, 2))
-    plane_axes = np.array([[1, 2], [2, 0], [0, 1]])[axis]  # (u, v) as projectToPlane in GLSL
+    axis = np.where((an[0] >= an[1]) & (an[0] >= an[2]), 0, np.where(an[1] >= an[2], 1, 2))
+    corners = np.ascontiguousarray(tri.transpose(2, 1, 0))  # (axis, corner, F)
+    corner_lo = np.minimum(np.minimum(corners[:, 0], corners[:, 1]), corners[:, 2])  # (3, F)
+    corner_hi = np.maximum(np.maximum(corners[:, 0], corners[:, 1]), corners[:, 2])
     res = np.array(grid.resolution)
-    # np.minimum over the corners: a reduction along the short axis is several times slower.
-    corner_lo = np.minimum(np.minimum(tri[:, 0], tri[:, 1]), tri[:, 2])
-    corner_hi = np.maximum(np.maximum(tri[:, 0], tri[:, 1]), tri[:, 2])
-    box_lo = np.take_along_axis(corner_lo, plane_axes, axis=1)
-    box_hi = np.take_along_axis(corner_hi, plane_axes, axis=1)
-    first, last = touch_range(box_lo, box_hi)
-    lo = np.maximum(first, 0)
-    hi = np.minimum(last + 1, res[plane_axes])
-    return axis, lo, np.maximum(hi - lo, 0)
+    lo = np.empty((len(axis), 2), dtype=np.int64)
+    count = np.empty((len(axis), 2), dtype=np.int64)
+    on_x, on_y = axis == 0, axis == 1
+    for j, shift in enumerate((1, 2)):  # (u, v) = (axis + 1, axis + 2) mod 3, as projectToPlane in GLSL
+        # Component (axis + shift) % 3 of each triangle (np.where: np.choose is ~5x slower).
+        p0, p1, p2 = (shift % 3, (1 + shift) % 3, (2 + shift) % 3)
+        first, last = touch_range(np.where(on_x, corner_lo[p0], np.where(on_y, corner_lo[p1], corner_lo[p2])),
+                                  np.where(on_x, corner_hi[p0], np.where(on_y, corner_hi[p1], corner_hi[p2])))
+        first = np.maximum(first, 0)
+        lo[:, j] = first
+        limit = np.where(on_x, res[p0], np.where(on_y, res[p1], res[p2]))
+        count[:, j] = np.maximum(np.minimum(last + 1, limit) - first, 0)
+    return axis, lo, count
 
 
 #: The inclusive cell box that holds no cell.
@@ -171,7 +187,7 @@ def upload(ctx: Context, grid: Grid, mesh: Mesh, method: str = "raster") -> Mesh
             "ibo": gl.buffer(mesh.faces.astype(np.uint32).tobytes()),
             "normals": gl.buffer(normals.tobytes()),
         })
-    tri = verts[mesh.faces]
+    tri = np.take(verts, mesh.faces, axis=0)  # fancy indexing with a 2D index is ~10x slower
     axis, first, count = column_pairs(grid, tri, normals64)
     per_tri = count[:, 0] * count[:, 1]
     start = np.zeros(len(tri) + 1, dtype=np.int64)
@@ -185,10 +201,13 @@ def upload(ctx: Context, grid: Grid, mesh: Mesh, method: str = "raster") -> Mesh
     packed[:, 1, 3] = first[:, 0]
     packed[:, 2, 3] = first[:, 1]
     packed[:, 3, 3] = count[:, 0]
-    return MeshUpload(method, len(mesh.faces), {
+    buffers = {
         "triangles": gl.buffer(packed.tobytes()),
         "pair_start": gl.buffer(start.astype(np.uint32).tobytes()),
-    }, n_pairs=int(start[-1]))
+    }
+    if 0 < start[-1] <= MAX_INDEXED_PAIRS:
+        buffers["pair_triangle"] = gl.buffer(np.repeat(np.arange(len(tri), dtype=np.uint32), per_tri).tobytes())
+    return MeshUpload(method, len(mesh.faces), buffers, n_pairs=int(start[-1]))
 
 
 def voxelize(ctx: Context, grid: Grid, mesh_gpu: MeshUpload, two_sided: bool = False,
@@ -240,12 +259,16 @@ _MAX_GROUPS_X = 65535
 def _voxelize_columns(ctx: Context, grid: Grid, mesh_gpu: MeshUpload, defines: dict) -> None:
     if mesh_gpu.n_pairs == 0:
         return
-    shader = ctx.compute("bake/voxelize_columns.comp", defines)
+    indexed = "pair_triangle" in mesh_gpu.buffers
+    shader = ctx.compute("bake/voxelize_columns.comp", {**defines, "AO_PAIR_TRIANGLE": int(indexed)})
     shader["u_res"].value = grid.resolution
     shader["u_pairs"].value = mesh_gpu.n_pairs
-    shader["u_triangles"].value = mesh_gpu.n_faces
     mesh_gpu.buffers["triangles"].bind_to_storage_buffer(2)
     mesh_gpu.buffers["pair_start"].bind_to_storage_buffer(3)
+    if indexed:
+        mesh_gpu.buffers["pair_triangle"].bind_to_storage_buffer(4)
+    else:
+        shader["u_triangles"].value = mesh_gpu.n_faces
     groups = (mesh_gpu.n_pairs + 63) // 64
     gx = min(groups, _MAX_GROUPS_X)
     shader.run(gx, (groups + gx - 1) // gx, 1)

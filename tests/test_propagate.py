@@ -8,9 +8,9 @@ import pytest
 import trimesh
 
 import aogpu
-from aogpu.bake import make_grid
 from aogpu.errors import GridError
 from aogpu.mesh import load_mesh
+from aogpu.options import BakeOptions
 from aogpu.propagate import area_sums
 from aogpu.reference import propagate as ref
 from aogpu.solid_angle import FIXED_SCALE, band_weight, level_shapes, tap_table
@@ -34,7 +34,7 @@ def _sphere():
 def test_area_sums_match_reference(ctx, case, two_sided):
     mesh, bounds = _plate() if case == "plate" else _sphere()
     m = load_mesh(mesh)
-    grid = make_grid(m, (14, 11, 13), bounds=bounds)
+    grid = BakeOptions(resolution=(14, 11, 13), bounds=bounds.tolist()).grid(m)
     gpu = upload(ctx, grid, m, "columns")
     try:
         sums = area_sums(ctx, grid, gpu, two_sided)

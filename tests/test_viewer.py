@@ -10,7 +10,8 @@ from PIL import Image, ImageDraw, ImageFilter
 from aogpu.errors import SceneError
 from aogpu.render.renderer import Renderer, to_uint8
 from aogpu.render.transforms import transform_points
-from aogpu.viewer.state import (KEY_HELP, MAX_OBJECTS, RESOLUTIONS, BakeSettings, ViewerState)
+from aogpu.viewer.state import (KEY_HELP, MAX_OBJECTS, RESOLUTIONS, ViewerState)
+from aogpu.options import BakeOptions
 from aogpu.volume import AOVolume
 
 from conftest import mesh_path
@@ -28,7 +29,7 @@ class FakeClock:
 
 def fake_baker(calls: list):
     """Stands in for the GPU bake in pure-logic tests: an empty volume on the mesh's box."""
-    def baker(mesh, settings: BakeSettings, keep_octants: bool) -> AOVolume:
+    def baker(mesh, settings: BakeOptions, keep_octants: bool) -> AOVolume:
         calls.append((mesh.name, settings, keep_octants))
         n = settings.resolution
         lo, hi = mesh.bounds
@@ -82,11 +83,13 @@ def test_settings_rebake_and_moves_do_not():
         assert s.objects[0].volume.resolution == (n, n, n)
     with pytest.raises(SceneError):
         s.set_resolution(48)
+    assert s.settings == BakeOptions(resolution=128)        # the library's defaults otherwise
+    s.set_combine("willmott")
     s.cycle_combine()
     assert s.settings.combine == "average" and s.needs_bake
     s.toggle_two_sided(); s.cycle_voxelize_method(); s.cycle_sweep_method()
     s.process()
-    assert calls[-1][1] == BakeSettings(128, "average", True, "raster", "rows")
+    assert calls[-1][1] == BakeOptions(resolution=128, combine="average", two_sided=True, voxelize_method="raster", sweep_method="rows")
     n = len(calls)
     s.rebake(); s.process()
     assert len(calls) == n + 1
@@ -414,3 +417,22 @@ def test_cli_view_rejects_bad_options(capsys):
         main(["view", str(mesh_path("teapot")), "-r", "48"])
     assert exc.value.code == 2
     assert "invalid choice" in capsys.readouterr().err
+
+
+def test_bounce_key_matches_the_offscreen_renderer_and_changes_the_frame(viewer, ctx, plant_state):
+    s = plant_state
+    s.toggle_bounce()
+    try:
+        frame = _frame(viewer, s)
+        ctx.make_current()
+        with Renderer(SIZE, ctx) as r:
+            ref = to_uint8(r.render(s.scene(), ao=s.ao, form_factor=s.form_factor, bounce=True))
+        assert "bounce" in s.status_lines(0.01)[0]
+    finally:
+        s.toggle_bounce()
+    without = _frame(viewer, s)
+    assert np.abs(frame.astype(int) - ref.astype(int)).max() <= 1
+    brighter = (frame.astype(int) - without.astype(int)).sum(axis=2) > 2
+    assert brighter.mean() > 0.002                       # the plant's light on the ground and itself
+    assert (frame.astype(int) >= without.astype(int) - 1).all()   # light is only added
+    assert any(k == "N" for k, _ in KEY_HELP)

@@ -18,14 +18,13 @@ from typing import Callable, Optional, Sequence
 import numpy as np
 
 from ..errors import AogpuError, SceneError
-from ..grid import COMBINE_MODES, Grid
+from ..grid import COMBINE_MODES, SWEEP_METHODS, VOXELIZE_METHODS, Grid
 from ..mesh import Mesh, load_mesh
+from ..options import BakeOptions
 from ..render.geometry import choose_up
-from ..render.scene import Camera, Ground, Scene, SceneObject, placement
+from ..render.scene import Camera, Ground, Scene, SceneObject, drawn_albedo, placement
 from ..render.transforms import UP_AXES, rotation, transform_points, translation
-from ..sweep import SWEEP_METHODS
 from ..volume import AOVolume
-from ..voxelize import VOXELIZE_METHODS
 
 #: Resolutions the number keys 1-4 choose.
 RESOLUTIONS = (16, 32, 64, 128)
@@ -47,28 +46,11 @@ MESSAGE_SECONDS = 8.0
 SLICE_SPEED = 0.25
 
 
-@dataclass(frozen=True)
-class BakeSettings:
-    """What a bake is asked for; ``None`` methods mean the device's default."""
-
-    resolution: int = 32
-    combine: str = "willmott"
-    two_sided: bool = False
-    voxelize_method: Optional[str] = None
-    sweep_method: Optional[str] = None
-
-    def describe(self) -> str:
-        vox = self.voxelize_method or "auto"
-        swp = self.sweep_method or "auto"
-        sides = "two-sided" if self.two_sided else "one-sided"
-        return f"{self.resolution}^3 {self.combine} {sides} vox:{vox} sweep:{swp}"
-
-
 #: ``baker(mesh, settings, keep_octants) -> AOVolume`` with ``volume.timings`` in seconds.
-Baker = Callable[[Mesh, BakeSettings, bool], AOVolume]
+Baker = Callable[[Mesh, BakeOptions, bool], AOVolume]
 #: ``coverage(mesh, grid, settings) -> (covered, seed)``: (nz, ny, nx) bool cells the mesh meets
 #: and (nz, ny, nx) float32 largest octant seed per cell (the bake's voxelise stage).
-CoverageFn = Callable[[Mesh, Grid, BakeSettings], np.ndarray]
+CoverageFn = Callable[[Mesh, Grid, BakeOptions], np.ndarray]
 
 
 @dataclass
@@ -82,10 +64,10 @@ class ViewerObject:
     position: np.ndarray                  # (x, z) on the ground, world units
     yaw: float = 0.0                      # degrees about world +y through the object's centre
     volume: Optional[AOVolume] = None
-    baked: Optional[BakeSettings] = None  # settings of ``volume``
+    baked: Optional[BakeOptions] = None  # settings of ``volume``
     coverage: Optional[tuple] = None   # (covered, seed) on ``volume``'s grid, see CoverageFn
     path: Optional[Path] = None
-    failed: Optional[BakeSettings] = None  # settings whose bake failed (not retried)
+    failed: Optional[BakeOptions] = None  # settings whose bake failed (not retried)
 
     @property
     def model(self) -> np.ndarray:
@@ -137,10 +119,11 @@ class ViewerState:
         self.clock = clock
         self.objects: list[ViewerObject] = []
         self.selected: Optional[int] = None
-        self.settings = BakeSettings()
+        self.settings = BakeOptions()  # the library's defaults
         self.view = OrbitView()
         self.ao = True
         self.ao_only = False
+        self.bounce = False               # add the first bounce (lib/ao_bounce.glsl) to the ambient light
         self.form_factor = "exact"        # the library's AO_FORM_FACTOR: exact or fast
         self.show_box = False
         self.slice_mode = "off"
@@ -262,6 +245,10 @@ class ViewerState:
 
     def toggle_ao_only(self) -> None:
         self.ao_only = not self.ao_only
+
+    def toggle_bounce(self) -> None:
+        """The first bounce on or off: the light each model reflects onto what its volume covers."""
+        self.bounce = not self.bounce
 
     def toggle_form_factor(self) -> None:
         """Exact (Snyder's clipped cap) or fast (within 0.0136 of it) form factor."""
@@ -540,7 +527,8 @@ class ViewerState:
     def scene(self) -> Scene:
         """The :class:`~aogpu.render.scene.Scene` the offscreen renderer would draw for this
         state: every object with its volume (meshes hidden in the coverage view)."""
-        objs = [SceneObject(o.mesh, o.volume, o.model, visible=not self.show_coverage) for o in self.objects]
+        objs = [SceneObject(o.mesh, o.volume, o.model, albedo=drawn_albedo(o.volume, SceneObject.albedo),
+                            visible=not self.show_coverage) for o in self.objects]
         centre = self.view.target
         ground = Ground(height=0.0, half_size=max(40.0, 40.0 * self.view.radius), center=(centre[0], centre[2]))
         return Scene(objs, self.view.camera(), ground=ground)
@@ -554,6 +542,7 @@ class ViewerState:
         if frame_seconds is not None:
             lines.append(f"frame {frame_seconds * 1e3:.1f} ms ({1.0 / max(frame_seconds, 1e-9):.0f} fps)"
                          f"  AO {'on' if self.ao else 'off'}{'  [AO term]' if self.ao_only else ''}"
+                         f"{'  bounce' if self.bounce and self.ao else ''}"
                          f"  form factor {self.form_factor}")
         lines.append(f"bake: {self.settings.describe()}")
         if self.last_bake is not None:
@@ -584,11 +573,12 @@ KEY_HELP = (
     ("drag (right/middle), scroll", "pan, zoom"),
     ("Tab / arrows / Q E", "select next / move selected / turn selected"),
     ("A / T / K", "AO on-off / AO term only / form factor exact-fast"),
+    ("N", "first bounce on-off (light the models reflect onto what they occlude)"),
     ("B / V", "volume box / voxelised coverage"),
     ("S / X / O", "slice: off-W-direction-octant / axis / next octant"),
     (", . / M", "move slice / slice moves by itself"),
     ("1 2 3 4", "resolution 16 32 64 128 (re-bakes)"),
-    ("C / D", "combine willmott-average-max / two-sided"),
+    ("C / D", "next combine function / two-sided"),
     ("G / W / Enter", "voxelise method / sweep method / bake again"),
     ("L / Delete / drop a file", "load next mesh in folder / remove selected / load it"),
     ("P / F / R", "screenshot / frame all / reset camera"),
