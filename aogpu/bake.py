@@ -15,6 +15,7 @@ from .cache import BakeCache
 from .errors import GPUError, GridError
 from .memory import estimate_memory, format_bytes, resolve_budget
 from .mesh import Mesh, MeshSource, load_mesh
+from . import propagate as propagate_stage
 from . import sweep as sweep_stage
 from . import voxelize as voxelize_stage
 from .options import BakeOptions
@@ -117,12 +118,17 @@ def bake(mesh: MeshSource, options: Union[BakeOptions, Resolution, None] = None,
         if hit is not None:
             hit.timings = {"cache_hit": time.perf_counter() - lookup, "total": time.perf_counter() - start}
             return hit
-    methods = (voxelize_stage.choose_method(ctx, opts.voxelize_method), sweep_stage.choose_method(ctx, opts.sweep_method))
     timings: dict[str, float] = {"prepare": prepared}
-    # Only a mesh the caller holds (prepared, or a Trimesh mapped to its Mesh) keeps its
-    # upload; a mesh read from a path lives for this call only.
-    keep_upload = m is mesh or type(mesh).__name__ == "Trimesh"
-    data, octants = _run_stages(ctx, grid, m, methods, opts, timings, keep_upload)
+    if opts.propagation == "solid-angle":
+        methods = ("columns", "solid-angle")
+        data, octants = _run_solid_angle(ctx, grid, m, opts.two_sided, timings), None
+    else:
+        methods = (voxelize_stage.choose_method(ctx, opts.voxelize_method),
+                   sweep_stage.choose_method(ctx, opts.sweep_method))
+        # Only a mesh the caller holds (prepared, or a Trimesh mapped to its Mesh) keeps its
+        # upload; a mesh read from a path lives for this call only.
+        keep_upload = m is mesh or type(mesh).__name__ == "Trimesh"
+        data, octants = _run_stages(ctx, grid, m, methods, opts, timings, keep_upload)
     settings = opts.metadata(m, method="gpu-sweep")
     settings["gl_renderer"] = ctx.renderer
     settings["voxelize_method"], settings["sweep_method"] = methods
@@ -163,3 +169,26 @@ def _run_stages(ctx: Context, grid: Grid, m: Mesh, methods: tuple[str, str], opt
         for r in resources:
             r.release()
     return data, octants
+
+
+def _run_solid_angle(ctx: Context, grid: Grid, m: Mesh, two_sided: bool, timings: dict) -> np.ndarray:
+    """The solid-angle stages under the sweep's stage names: ``voxelize`` the clipped-area sums,
+    ``sweep`` the pyramid and its level sums, whose last pass writes the texture (``encode`` 0)."""
+    resources = []
+    try:
+        with _stage(ctx, timings, "upload"):
+            mesh_gpu = voxelize_stage.upload(ctx, grid, m, "columns")
+            resources.append(mesh_gpu)
+        with _stage(ctx, timings, "voxelize"):
+            sums = propagate_stage.area_sums(ctx, grid, mesh_gpu, two_sided)
+            resources.append(sums)
+        with _stage(ctx, timings, "sweep"):
+            texture = propagate_stage.propagate_sums(ctx, grid, sums)
+            resources.append(texture)
+        timings["encode"] = 0.0
+        with _stage(ctx, timings, "readback"):
+            data = read_volume(grid, texture)
+    finally:
+        for r in resources:
+            r.release()
+    return data

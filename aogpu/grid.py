@@ -46,6 +46,10 @@ DIRECTION_EPSILON = 1e-4
 #: ``shaders/bake/combine.glsl``.
 COMBINE_MODES = ("willmott", "average", "max", "blend", "scaled")
 
+#: How occlusion spreads through the grid (``BakeOptions.propagation``): the diagonal sweeps,
+#: or the solid-angle propagation of :mod:`aogpu.propagate`.
+PROPAGATIONS = ("sweep", "solid-angle")
+
 #: ``scaled`` is Willmott's combine at this many cells per axis; see :func:`combine_lambda`.
 SCALED_REFERENCE_CELLS = 16
 

@@ -17,7 +17,7 @@ import numpy as np
 
 from .bake import check_device
 from .encode import encode, read_volume
-from .errors import MeshError
+from .errors import GridError, MeshError
 from .gl.context import Context, default_context
 from .grid import Grid, Resolution
 from .mesh import Mesh, MeshSource, load_mesh
@@ -57,6 +57,9 @@ class LiveBake:
                  context: Optional[Context] = None, **overrides: Any) -> None:
         self.options = BakeOptions.resolve(options, **overrides)
         self.mesh = load_mesh(mesh)
+        if self.options.propagation != "sweep":
+            raise GridError(f"LiveBake re-sweeps only what an edit changed; propagation "
+                            f"{self.options.propagation!r} has no incremental form: use aogpu.bake")
         self.grid = self.options.grid(self.mesh)
         self.ctx = context or default_context()
         check_device(self.options, self.grid, self.ctx, n_vertices=len(self.mesh.vertices),

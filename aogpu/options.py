@@ -28,7 +28,7 @@ import numpy as np
 
 from . import __version__
 from .errors import GridError
-from .grid import (COMBINE_MODES, DEFAULT_COMBINE, DEFAULT_EPS, DEFAULT_EXCLUDE_SELF, SWEEP_METHODS,
+from .grid import (COMBINE_MODES, DEFAULT_COMBINE, DEFAULT_EPS, DEFAULT_EXCLUDE_SELF, PROPAGATIONS, SWEEP_METHODS,
                    VOXELIZE_METHODS, CellSize, Grid, Longest, Resolution, check_bounds, fitted_grid,
                    grown_bounds, parse_resolution)
 from .memory import parse_memory_budget
@@ -70,6 +70,11 @@ class BakeOptions:
     exclude_self: bool = _option(DEFAULT_EXCLUDE_SELF, "result",
                                  "leave each cell's own seed out of what it sees (CLI: --keep-self turns it off)",
                                  flag="--keep-self")
+    propagation: str = _option(
+        "sweep", "result", "how occlusion spreads: sweep (the diagonal sweeps) or solid-angle (the facing "
+                           "surface's solid angle on a pyramid of cells: sees along the axes, 13-94x slower on llvmpipe; "
+                           "combine and exclude_self then do not apply)",
+        flag="--propagation")
     keep_octants: bool = _option(False, "output", "also return the 8 swept values per cell (AOVolume.octants)")
     voxelize_method: Optional[str] = _option(
         None, "speed", f"voxeliser layout: {', '.join(VOXELIZE_METHODS)} (default: per device, or $AOGPU_VOXELIZE)",
@@ -112,6 +117,11 @@ class BakeOptions:
             object.__setattr__(self, name, bool(value))
         if self.combine not in COMBINE_MODES:
             raise GridError(f"unknown combine function {self.combine!r}; choose one of {', '.join(COMBINE_MODES)}")
+        if self.propagation not in PROPAGATIONS:
+            raise GridError(f"unknown propagation {self.propagation!r}; choose one of {', '.join(PROPAGATIONS)}")
+        if self.keep_octants and self.propagation != "sweep":
+            raise GridError(f"propagation {self.propagation!r} has no swept octants to keep; "
+                            "bake with keep_octants=False or propagation='sweep'")
         if self.voxelize_method is not None and self.voxelize_method not in VOXELIZE_METHODS:
             raise GridError(f"unknown voxelisation method {self.voxelize_method!r}; "
                             f"choose one of {', '.join(VOXELIZE_METHODS)}")
@@ -174,6 +184,8 @@ class BakeOptions:
             "exclude_self": self.exclude_self,
             "octants": self.keep_octants,
         }
+        if self.propagation != "sweep":  # keys of sweep bakes stay what they were
+            payload["propagation"] = self.propagation
         return hashlib.sha256(json.dumps(payload, sort_keys=True).encode()).hexdigest()
 
     def _albedo_key(self, mesh) -> dict[str, Any]:
@@ -194,7 +206,7 @@ class BakeOptions:
     def metadata(self, mesh, method: str) -> dict[str, Any]:
         """The ``settings`` dict a volume carries (and every file format stores)."""
         albedo, albedo_source = self.resolved_albedo(mesh)
-        return {
+        settings = {
             "method": method,
             "combine": self.combine,
             "exclude_self": self.exclude_self,
@@ -209,6 +221,9 @@ class BakeOptions:
             "albedo": list(albedo),
             "albedo_source": albedo_source,
         }
+        if self.propagation != "sweep":  # a volume without the entry was swept (as before it existed)
+            settings["propagation"] = self.propagation
+        return settings
 
     def describe(self) -> str:
         """One short line, e.g. ``32^3 scaled one-sided vox:auto sweep:auto``."""

@@ -96,6 +96,8 @@ def test_positional_resolution_and_overrides():
     ({"voxelize_method": "dda"}, "unknown voxelisation method"),
     ({"sweep_method": "cubes"}, "unknown sweep method"),
     ({"memory_budget": "lots"}, "memory budget"),
+    ({"propagation": "rays"}, "unknown propagation"),
+    ({"propagation": "solid-angle", "keep_octants": True}, "no swept octants"),
 ])
 def test_validated_on_construction(changes, message):
     with pytest.raises(GridError, match=message):
@@ -112,7 +114,7 @@ def test_key_holds_what_changes_the_result_only():
     changed = {"resolution": 9, "bounds": [[-1, -1, -1], [2, 2, 2]], "eps": 0.25, "two_sided": True,
                "combine": "average", "exclude_self": False, "keep_octants": True,
                "voxelize_method": "raster", "sweep_method": "planes", "skip_empty": False, "memory_budget": "1G",
-               "albedo": (0.8, 0.2, 0.1)}
+               "albedo": (0.8, 0.2, 0.1), "propagation": "solid-angle"}
     assert set(changed) == {f.name for f in fields(BakeOptions)}  # a new field needs a line here
     for name, value in changed.items():
         differs = base.replace(**{name: value}).key(mesh) != key

@@ -12,6 +12,7 @@ from ..options import BakeOptions
 from ..grid import Resolution
 from ..voxelize import face_normals, grid_vertices
 from ..volume import AOVolume
+from . import propagate as solid_angle
 from .encode import encode
 from .sweep import sweep
 from .voxelize import voxelize
@@ -27,6 +28,15 @@ def bake(mesh: MeshSource, options: Union[BakeOptions, Resolution, None] = None,
     m = load_mesh(mesh)
     grid = opts.grid(m)
     timings = {}
+    if opts.propagation == "solid-angle":
+        t0 = time.perf_counter()
+        area = solid_angle.area_seeds(grid, grid_vertices(grid, m), m.faces, opts.two_sided)
+        t1 = time.perf_counter()
+        data = solid_angle.encode(solid_angle.propagate(area, grid.cell_size))
+        t2 = time.perf_counter()
+        timings.update(voxelize=t1 - t0, sweep=t2 - t1, encode=0.0, total=t2 - t0)
+        return AOVolume(data=data.astype(np.float32), bounds=grid.bounds.copy(),
+                        settings=opts.metadata(m, "reference"), octants=None, timings=timings)
     t0 = time.perf_counter()
     seeds, _covered = voxelize(grid, grid_vertices(grid, m), m.faces, face_normals(m), opts.two_sided)
     t1 = time.perf_counter()
