@@ -3,17 +3,17 @@
 Flow: mesh -> bounds/grid -> voxelise -> sweep -> encode -> AOVolume -> evaluate or render.
 """
 
-__version__ = "0.1.0"
-
-from .errors import (AogpuError, ContextError, GPUError, GridError, MeshError,  # noqa: E402
+from .version import __version__
+from .errors import (AogpuError, ContextError, GPUError, GridError, MeshError,
                      OutputError, SceneError, ShaderError, VolumeFileError)
-from .gl.context import Context  # noqa: E402
-from .mesh import Mesh, load_mesh  # noqa: E402
-from .grid import CellSize, Grid, Longest, OCTANT_SIGNS  # noqa: E402
-from .volume import AOVolume, load  # noqa: E402
-from .cache import BakeCache  # noqa: E402
-from .bake import bake  # noqa: E402
-from . import reference  # noqa: E402,F401  (aogpu.reference.bake, the numpy mirror)
+from .gl.context import Context
+from .mesh import Mesh, load_mesh
+from .grid import CellSize, Grid, Longest, OCTANT_SIGNS
+from .volume import AOVolume
+from .export import load  # the file formats; importing them gives AOVolume.save its writer
+from .cache import BakeCache
+from .bake import bake
+from . import reference  # noqa: F401  (aogpu.reference.bake, the numpy mirror)
 
 __all__ = [
     "AOVolume", "AogpuError", "BakeCache", "CellSize", "Context", "ContextError", "GPUError", "Grid",

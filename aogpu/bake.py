@@ -8,7 +8,7 @@ from typing import Iterator, Optional, Sequence
 
 import numpy as np
 
-from . import __version__
+from .version import __version__
 from .encode import encode, read_volume
 from .gl.context import Context, default_context
 from .grid import (DEFAULT_COMBINE, DEFAULT_EPS, DEFAULT_EXCLUDE_SELF, N_OCTANTS, CellSize, Grid, Longest,

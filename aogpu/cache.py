@@ -19,8 +19,9 @@ import numpy as np
 
 from .errors import VolumeFileError
 from .grid import Grid
+from .export import load
 from .mesh import Mesh
-from .volume import AOVolume, load
+from .volume import AOVolume
 
 
 def bake_key(mesh: Mesh, grid: Grid, two_sided: bool, combine: str, exclude_self: bool,

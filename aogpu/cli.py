@@ -7,13 +7,33 @@ temporary file and renamed, so a failure never leaves a partial file.
 from __future__ import annotations
 
 import argparse
+import os
 import sys
+import time
 from pathlib import Path
 from typing import Optional, Sequence
 
 import numpy as np
 
+from .atomic import atomic_path
+from .bake import bake
+from .bench import accuracy as bench_accuracy
+from .bench import render as bench_render
+from .bench import speed as bench_speed
+from .bench import stages as bench_stages
+from .bench import viewer as bench_viewer
 from .errors import AogpuError, GridError, OutputError
+from .export import FORMATS, load, read, write
+from .gl.context import Context
+from .grid import CellSize, Longest
+from .mesh import load_mesh
+from .models import demo_model
+from .render.figure import View, figure
+from .render.renderer import Renderer
+from .render.slices import slice_montage
+from .render.transforms import UP_AXES
+from .viewer import app as viewer_app
+from .viewer.state import RESOLUTIONS
 
 
 class _OneLineParser(argparse.ArgumentParser):
@@ -22,8 +42,6 @@ class _OneLineParser(argparse.ArgumentParser):
 
 
 def _resolution(text: str):
-    from .grid import CellSize, Longest
-
     kind, sep, value = text.partition(":")
     try:
         if sep and kind == "longest":
@@ -59,8 +77,6 @@ def _format_timings(timings: dict) -> str:
 
 
 def _save_png(image, path: Path) -> None:
-    from .atomic import atomic_path
-
     if path.suffix.lower() != ".png":
         raise OutputError(f"output {path} must end in .png")
     with atomic_path(path, suffix=".png") as tmp:
@@ -71,9 +87,6 @@ def _save_png(image, path: Path) -> None:
 
 
 def cmd_bake(args: argparse.Namespace) -> int:
-    from .bake import bake
-    from .gl.context import Context
-
     if args.out is not None:
         _check_volume_output(Path(args.out), args.encoding)
     ctx = Context(args.backend)
@@ -86,8 +99,6 @@ def cmd_bake(args: argparse.Namespace) -> int:
             + (f" ({dropped} zero-area dropped)" if dropped else "")
             + f", {nx}x{ny}x{nz} | {_format_timings(volume.timings)} | {ctx.renderer}")
     if args.out is not None:
-        from .export import write
-
         write(volume, args.out, args.encoding)
         line += f" -> {args.out}"
     print(line)
@@ -96,8 +107,6 @@ def cmd_bake(args: argparse.Namespace) -> int:
 
 def _check_volume_output(out: Path, encoding: Optional[str]) -> None:
     """Refuse a bad output name or encoding before any work is done."""
-    from .export import FORMATS
-
     suffix = out.suffix.lower()
     if suffix not in FORMATS:
         raise OutputError(f"output {out} has no known volume extension; use one of {', '.join(FORMATS)}")
@@ -110,8 +119,6 @@ def _check_volume_output(out: Path, encoding: Optional[str]) -> None:
 
 
 def cmd_export(args: argparse.Namespace) -> int:
-    from .export import FORMATS, read, write
-
     out = Path(args.out)
     _check_volume_output(out, args.encoding)
     volume = read(args.volume)
@@ -124,8 +131,6 @@ def cmd_export(args: argparse.Namespace) -> int:
 
 
 def cmd_info(args: argparse.Namespace) -> int:
-    from .gl.context import Context
-
     ctx = Context(args.backend)
     print(f"backend: {ctx.backend}")
     print(f"GL_RENDERER: {ctx.renderer}")
@@ -139,11 +144,6 @@ def cmd_info(args: argparse.Namespace) -> int:
 
 def _write_figure(mesh, volume, ctx, args, out: Path) -> tuple[str, float]:
     """Render the paper's figure for ``mesh``/``volume`` into ``out``; returns (up, seconds)."""
-    import time
-
-    from .render.figure import View, figure
-    from .render.renderer import Renderer
-
     view = View(azimuth=args.azimuth, elevation=args.elevation, distance=args.distance,
                 fov_y=args.fov, up=args.up)
     start = time.perf_counter()
@@ -156,12 +156,6 @@ def _write_figure(mesh, volume, ctx, args, out: Path) -> tuple[str, float]:
 
 
 def cmd_demo(args: argparse.Namespace) -> int:
-    from .bake import bake
-    from .gl.context import Context
-    from .mesh import load_mesh
-    from .models import demo_model
-    from .render.slices import slice_montage
-
     out = Path(args.out)
     for path in (out, Path(args.slices) if args.slices else None):
         if path is not None and path.suffix.lower() != ".png":
@@ -180,11 +174,6 @@ def cmd_demo(args: argparse.Namespace) -> int:
 
 
 def cmd_render(args: argparse.Namespace) -> int:
-    from .bake import bake
-    from .gl.context import Context
-    from .mesh import load_mesh
-    from .volume import load
-
     out = Path(args.out)
     if out.suffix.lower() != ".png":
         raise OutputError(f"output {out} must end in .png")
@@ -208,18 +197,14 @@ def cmd_render(args: argparse.Namespace) -> int:
 
 
 def cmd_bench_stages(args: argparse.Namespace) -> int:
-    from .bench.stages import main as bench_main
-
     meshes = [Path(m) for m in args.meshes]
     for m in meshes:
         if not m.is_file():
             raise OutputError(f"benchmark mesh not found: {m}")
-    print(bench_main(meshes, args.resolutions, args.repeats, args.backend))
+    print(bench_stages.main(meshes, args.resolutions, args.repeats, args.backend))
     return 0
 
 def _add_view_options(p: argparse.ArgumentParser) -> None:
-    from .render.transforms import UP_AXES
-
     p.add_argument("--size", type=_image_size, default=(320, 240), metavar="WxH",
                    help="size of each of the five panels in pixels (default 320x240)")
     p.add_argument("--up", choices=("auto",) + UP_AXES, default="auto",
@@ -236,15 +221,13 @@ def _add_view_options(p: argparse.ArgumentParser) -> None:
 
 
 def _bench_meshes(given: Sequence[str], quick: bool) -> list[Path]:
-    from .bench.speed import default_meshes, quick_meshes
-
     if given:
         paths = [Path(m) for m in given]
     else:
         shared = Path("..") / "shared" / "meshes"
         if not shared.is_dir():
             raise OutputError("no meshes given and ../shared/meshes not found; pass mesh files")
-        paths = quick_meshes(shared) if quick else default_meshes(shared)
+        paths = bench_speed.quick_meshes(shared) if quick else bench_speed.default_meshes(shared)
     for p in paths:
         if not p.is_file():
             raise OutputError(f"benchmark mesh not found: {p}")
@@ -252,14 +235,11 @@ def _bench_meshes(given: Sequence[str], quick: bool) -> list[Path]:
 
 
 def cmd_bench_speed(args: argparse.Namespace) -> int:
-    from .atomic import atomic_path
-    from .bench.speed import run
-
     meshes = _bench_meshes(args.meshes, args.quick)
     resolutions = args.resolutions or ([16, 32] if args.quick else [16, 32, 64, 128])
     repeats = args.repeats or (3 if args.quick else 20)
-    text = run(meshes, resolutions, repeats, scaling_mesh=meshes[-1], subdivisions=0 if args.quick else 2,
-               backend=args.backend, progress=not args.no_progress)
+    text = bench_speed.run(meshes, resolutions, repeats, scaling_mesh=meshes[-1],
+                           subdivisions=0 if args.quick else 2, backend=args.backend, progress=not args.no_progress)
     print(text)
     if args.out:
         with atomic_path(args.out) as tmp:
@@ -273,8 +253,6 @@ ENCODING_HELP = ("texel encoding: rgba8 (UNORM, xyz*0.5+0.5; .ktx2/.raw), rgba16
 
 
 def _default_meshes() -> Path:
-    import os
-
     env = os.environ.get("AOGPU_MESHES")
     if env:
         return Path(env)
@@ -284,9 +262,6 @@ def _default_meshes() -> Path:
 
 
 def cmd_bench_accuracy(args: argparse.Namespace) -> int:
-    from .bench.accuracy import Settings, default_methods, find_meshes, run, to_markdown, write_reports
-    from .gl.context import Context
-
     folder = Path(args.meshes) if args.meshes else _default_meshes()
     ups = {}
     for item in args.up or []:
@@ -296,27 +271,26 @@ def cmd_bench_accuracy(args: argparse.Namespace) -> int:
         ups[name] = axis
     if args.quick:
         names = args.mesh or ["spot", "plant2"]
-        settings = Settings(resolutions=args.resolutions or (16,), receivers=200, rays=64, repeats=2)
+        settings = bench_accuracy.Settings(resolutions=args.resolutions or (16,), receivers=200, rays=64,
+                                           repeats=2)
     else:
         names = args.mesh
-        settings = Settings(resolutions=args.resolutions or (16, 32, 64), receivers=args.receivers,
-                            rays=args.rays, repeats=args.repeats)
+        settings = bench_accuracy.Settings(resolutions=args.resolutions or (16, 32, 64),
+                                           receivers=args.receivers, rays=args.rays, repeats=args.repeats)
     ctx = Context(args.backend)
-    rows, info = run(find_meshes(folder, names), default_methods(args.quick), settings, ctx,
-                     progress=not args.no_progress, ups=ups)
-    paths = write_reports(rows, info, Path(args.out))
+    rows, info = bench_accuracy.run(bench_accuracy.find_meshes(folder, names),
+                                    bench_accuracy.default_methods(args.quick), settings, ctx,
+                                    progress=not args.no_progress, ups=ups)
+    paths = bench_accuracy.write_reports(rows, info, Path(args.out))
     if not args.no_table:
-        print(to_markdown(rows, info).split("### All results")[0].rstrip())
+        print(bench_accuracy.to_markdown(rows, info).split("### All results")[0].rstrip())
     print(f"GL_RENDERER: {ctx.renderer} -> {paths['md']}, {paths['csv']}, {paths['png']}")
     return 0
 
 
 def _forward_bench(name: str, rest: Sequence[str]) -> int:
     """``aogpu bench render|viewer ARGS``: those benchmarks keep their own command lines."""
-    if name == "render":
-        from .bench.render import main as forward
-    else:
-        from .bench.viewer import main as forward
+    forward = bench_render.main if name == "render" else bench_viewer.main
     return forward(list(rest))
 
 
@@ -405,16 +379,11 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def cmd_view(args: argparse.Namespace) -> int:
-    from .viewer.app import run
-
-    return run(args.meshes, size=args.size, window=args.window, up=args.up, resolution=args.resolution,
-               screenshot_dir=args.screenshots, frames=args.frames, log=args.log, help_on=not args.no_help)
+    return viewer_app.run(args.meshes, size=args.size, window=args.window, up=args.up,
+                          resolution=args.resolution, screenshot_dir=args.screenshots, frames=args.frames, log=args.log, help_on=not args.no_help)
 
 
 def _add_view_command(sub) -> None:
-    from .render.transforms import UP_AXES
-    from .viewer.state import RESOLUTIONS
-
     p = sub.add_parser("view", help="real-time viewer: orbit, toggle AO, move objects, re-bake live "
                                     "(needs the [viewer] extra and a display, or --window headless)")
     p.add_argument("meshes", nargs="+", metavar="MESH", help="mesh files, placed side by side")

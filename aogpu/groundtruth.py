@@ -23,6 +23,7 @@ import hashlib
 import json
 import math
 import os
+import time
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Optional
@@ -276,8 +277,6 @@ def ground_truth(mesh: Mesh, up: str, count: int = 1000, rays: int = 512, seed: 
                  eps: float = DEFAULT_EPS, cache: Optional[Path] = None,
                  use_cache: bool = True) -> GroundTruthSet:
     """Receivers and their ray-traced AO for ``mesh``, from the cache when the key matches."""
-    import time
-
     settings = {"version": GROUNDTRUTH_VERSION, "mesh_sha256": mesh.digest, "up": up, "count": int(count),
                 "rays": int(rays), "seed": int(seed), "eps": float(eps), "surface_offset": SURFACE_OFFSET,
                 "ray_origin_offset": RAY_ORIGIN_OFFSET}

@@ -2,13 +2,16 @@
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 REPO = Path(__file__).resolve().parents[1]
-SHARED_MESHES = REPO.parent / "shared" / "meshes"
+#: The shared test meshes: beside the checkout (``../shared/meshes``, as the CLI's default), or
+#: wherever ``AOGPU_MESHES`` says (a worktree or a clone somewhere else).
+SHARED_MESHES = Path(os.environ.get("AOGPU_MESHES") or REPO.parent / "shared" / "meshes")
 MESH_NAMES = ["plant2", "stanford-bunny", "spot", "teapot", "fandisk"]
 
 

@@ -10,11 +10,12 @@ from __future__ import annotations
 import csv
 import inspect
 import io
+import json
 import math
 import platform
 import statistics
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Callable, Optional, Sequence
 
@@ -22,10 +23,12 @@ import numpy as np
 
 from .. import evaluate
 from ..atomic import atomic_path
+from ..bake import bake
 from ..errors import AogpuError, MeshError
 from ..groundtruth import MESH_UP, RECEIVER_CLASSES, GroundTruthSet, ground_truth
 from ..mesh import Mesh, load_mesh
 from ..volume import AOVolume
+from .raycast import bake_raycast
 
 Evaluator = Callable[..., np.ndarray]  # (volume, points (N, 3), normals (N, 3), offset) -> (N,)
 
@@ -86,8 +89,6 @@ class Method:
         return label + (f"@n{self.offset:g}" if self.offset else "")
 
     def with_(self, **changes) -> "Method":
-        from dataclasses import replace
-
         return replace(self, **changes)
 
 
@@ -166,8 +167,6 @@ class Settings:
 
 
 def _time_sweep(ctx, mesh: Mesh, res: int, params: dict, repeats: int) -> tuple[AOVolume, float]:
-    from ..bake import bake
-
     vol = bake(mesh, res, context=ctx, **params)  # first run compiles the shaders: not timed
     times = []
     for _ in range(repeats):
@@ -178,8 +177,6 @@ def _time_sweep(ctx, mesh: Mesh, res: int, params: dict, repeats: int) -> tuple[
 
 
 def _time_raycast(mesh: Mesh, res: int, params: dict, repeats: int) -> tuple[AOVolume, float]:
-    from .raycast import bake_raycast
-
     times = []
     vol = None
     for _ in range(max(1, repeats)):
@@ -382,7 +379,6 @@ def write_reports(rows: list[dict], info: dict, out_dir: Path) -> dict[str, Path
             out_dir.mkdir(parents=True)
         except OSError as exc:
             raise AogpuError(f"cannot create output folder {out_dir}: {exc}") from None
-    import json
 
     paths = {"csv": out_dir / "accuracy.csv", "md": out_dir / "accuracy.md", "png": out_dir / "accuracy.png",
              "json": out_dir / "accuracy.json"}

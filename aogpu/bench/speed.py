@@ -20,6 +20,7 @@ from ..bake import STAGES, bake, make_grid
 from ..cache import BakeCache
 from ..gl.context import Context
 from ..grid import Longest
+from ..incremental import LiveBake, touched_box
 from ..mesh import Mesh, load_mesh
 from ..sweep import SWEEP_METHODS, full_box, sweep
 from ..voxelize import VOXELIZE_METHODS, occupied_box, upload, voxelize
@@ -96,8 +97,6 @@ def _sweep_time(ctx: Context, mesh: Mesh, res: int, method: str, skip: bool, rep
 
 def _incremental_row(ctx: Context, mesh: Mesh, res: int, repeats: int) -> list[str]:
     """Full bake against an incremental re-bake after an edit touching about 1% of the cells."""
-    from ..incremental import LiveBake, touched_box
-
     live = LiveBake(mesh, res, context=ctx)
     center = mesh.vertices[len(mesh.vertices) // 3]
     dist = np.linalg.norm(mesh.vertices - center, axis=1)

@@ -30,7 +30,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .. import __version__
+from ..version import __version__
 from ..atomic import atomic_path
 from ..errors import OutputError, VolumeFileError
 from .metadata import ENCODINGS, encode_data, metadata_json, parse_metadata, volume_from, volume_metadata

@@ -1,7 +1,7 @@
 """The metadata every aogpu volume file carries, and the texel encodings of the export formats.
 
 One JSON object, the same in every format (npz, KTX2, OpenEXR, raw + JSON). It is versioned
-by ``aogpu.volume.FORMAT_VERSION``; readers refuse other versions. Keys:
+by :data:`FORMAT_VERSION`; readers refuse other versions. Keys:
 
 * ``format`` (``"aogpu-volume"``), ``version``, ``aogpu_version`` (the writer's version);
 * ``bounds`` ``[[xmin, ymin, zmin], [xmax, ymax, zmax]]`` in mesh units, ``resolution``
@@ -19,12 +19,15 @@ from typing import Any
 
 import numpy as np
 
-from .. import __version__
+from ..version import __version__
 from ..encode import pack_rgba8, pack_rgba16f, unpack_rgba8
 from ..errors import GridError, VolumeFileError
 from ..grid import check_bounds
+from ..volume import AOVolume
 
-from ..volume import FORMAT_NAME, FORMAT_VERSION  # noqa: E402  (one definition for every format)
+#: The format tag and version every aogpu volume file carries (one definition for every format).
+FORMAT_NAME = "aogpu-volume"
+FORMAT_VERSION = 1
 
 #: encoding name -> (numpy dtype of a stored channel, scale, bias): value = stored * scale + bias,
 #: with RGBA8 read as UNORM (byte / 255). Every encoding stores 4 channels x, y, z, w.
@@ -91,7 +94,7 @@ def encoding_description(encoding: str) -> dict[str, Any]:
     }
 
 
-def volume_metadata(volume, encoding: str) -> dict[str, Any]:
+def volume_metadata(volume: AOVolume, encoding: str) -> dict[str, Any]:
     """The metadata object for ``volume`` (an :class:`aogpu.AOVolume`) stored as ``encoding``."""
     settings = dict(volume.settings)
     return {
@@ -138,14 +141,12 @@ def parse_metadata(path: Path, text: bytes | str) -> dict[str, Any]:
     return meta
 
 
-def volume_from(path: Path, meta: dict[str, Any], stored: np.ndarray):
+def volume_from(path: Path, meta: dict[str, Any], stored: np.ndarray) -> AOVolume:
     """Build the :class:`aogpu.AOVolume` of a file from its metadata and stored texels.
 
     ``stored`` is (nz, ny, nx, 4) in the encoding's dtype; decoded values are checked to be
     directed solid angles up to the encoding's rounding (nothing is clamped).
     """
-    from ..volume import AOVolume
-
     encoding = meta["encoding"]["name"]
     try:
         bounds = check_bounds(meta["bounds"])

@@ -9,6 +9,7 @@ from typing import Any, Mapping, Optional
 import moderngl
 
 from ..errors import ContextError, ShaderError
+from .osmesa import OSMesaLoader
 from .shaders import build_source
 
 REQUIRED_GL = 430
@@ -23,7 +24,6 @@ def _create(backend: str) -> tuple[moderngl.Context, Any]:
     if backend == "egl":
         return moderngl.create_standalone_context(backend="egl", require=REQUIRED_GL), None
     if backend == "osmesa":
-        from .osmesa import OSMesaLoader
 
         loader = OSMesaLoader()
         try:

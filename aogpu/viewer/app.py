@@ -13,6 +13,7 @@ from pathlib import Path
 from typing import Callable, Optional, Sequence
 
 import numpy as np
+from PIL import Image
 
 from ..atomic import atomic_path
 from ..bake import bake
@@ -81,8 +82,6 @@ def screenshot_path(folder: Path) -> Path:
 
 
 def save_png(image: np.ndarray, path: Path) -> Path:
-    from PIL import Image
-
     with atomic_path(path, suffix=".png") as tmp:
         Image.fromarray(image).save(tmp, format="PNG")
         umask = os.umask(0)
