@@ -71,7 +71,7 @@ def embree_intersector(mesh: Mesh):
     trimesh falls back silently to a pure-Python intersector that is ~100x slower, so the
     Embree class is named explicitly here.
     """
-    import trimesh
+    import trimesh  # lazy: heavy third-party, and Embree below is optional (the bench extra)
 
     try:
         from trimesh.ray.ray_pyembree import RayMeshIntersector

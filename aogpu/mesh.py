@@ -64,7 +64,7 @@ class Mesh:
 
 
 def _from_trimesh(obj: Any, name: str) -> tuple[np.ndarray, np.ndarray]:
-    import trimesh
+    import trimesh  # lazy: a heavy third-party import (~0.15 s) only mesh files and objects need
 
     if isinstance(obj, trimesh.Scene):
         # Flatten with each node's transform applied.
@@ -102,7 +102,7 @@ def _describe_load_failure(exc: BaseException) -> str:
 
 
 def _load_file(path: Path) -> tuple[np.ndarray, np.ndarray]:
-    import trimesh
+    import trimesh  # lazy: a heavy third-party import (~0.15 s) only mesh files and objects need
 
     if not path.exists():
         raise MeshError(f"mesh file not found: {path}")
@@ -145,7 +145,7 @@ def load_mesh(source: MeshSource) -> Mesh:
         vertices, faces = source
     else:
         try:
-            import trimesh
+            import trimesh  # lazy: a heavy third-party import (~0.15 s)
         except ImportError:  # pragma: no cover - trimesh is a dependency
             trimesh = None
         if trimesh is not None and isinstance(source, (trimesh.Trimesh, trimesh.Scene)):

@@ -189,7 +189,7 @@ def _time_raycast(mesh: Mesh, res: int, params: dict, repeats: int) -> tuple[AOV
 def run(mesh_paths: Sequence[Path], methods: Sequence[Method], settings: Settings, ctx,
         progress: bool = True, ups: Optional[dict] = None) -> tuple[list[dict], dict]:
     """Bake, evaluate and score every (mesh, resolution, method); returns (rows, info)."""
-    from tqdm import tqdm
+    from tqdm import tqdm  # lazy: optional third-party (the bench extra)
 
     modes = evaluations()
     meshes = [load_mesh(p) for p in mesh_paths]
@@ -326,7 +326,7 @@ PLOT_METHODS: Optional[tuple[str, ...]] = (
 
 def plot(rows: list[dict], path: Path, renderer: str, y_max: float = 0.3) -> None:
     """Mean RMSE against time (log axis), one curve per method through its resolutions."""
-    import matplotlib
+    import matplotlib  # lazy: heavy optional third-party (the bench extra)
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt

@@ -132,7 +132,7 @@ def _incremental_row(ctx: Context, mesh: Mesh, res: int, repeats: int) -> list[s
 def run(meshes: Sequence[Path], resolutions: Sequence[int], repeats: int, scaling_mesh: Optional[Path],
         subdivisions: int, backend: Optional[str], progress: bool = True) -> str:
     """All tables as Markdown text."""
-    from tqdm import tqdm
+    from tqdm import tqdm  # lazy: optional third-party (the bench extra)
 
     ctx = Context(backend)
     out = [f"GL_RENDERER: {ctx.renderer}", f"hot path, ms: median (min, ±spread) of {repeats} runs after a warm-up", ""]
@@ -233,7 +233,7 @@ def run(meshes: Sequence[Path], resolutions: Sequence[int], repeats: int, scalin
             rows.append([f"occupied-box skip, {spot.name} 64³, {label}", str(off), str(on),
                          f"{off.median / on.median:.2f}×"])
         bar.update(2)
-        import trimesh
+        import trimesh  # lazy: a heavy third-party import
 
         plate = load_mesh(trimesh.creation.box(extents=(4.0, 0.05, 4.0)))
         cube = _repeat(lambda: bake(plate, 64, context=ctx).timings["total"], repeats)

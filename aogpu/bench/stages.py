@@ -23,7 +23,7 @@ from ..mesh import load_mesh
 
 
 def _cold_start_here(backend: str | None) -> dict:
-    import trimesh
+    import trimesh  # lazy: a heavy third-party import, only this benchmark's child process needs it
 
     t0 = time.perf_counter()
     ctx = Context(backend)

@@ -27,7 +27,7 @@ EXR_ENCODINGS = ("rgba16f", "rgba32f")
 
 def _openexr():
     try:
-        import OpenEXR
+        import OpenEXR  # lazy: optional third-party (the export extra)
     except ImportError:
         raise OutputError("OpenEXR support needs the openexr package: pip install 'aogpu[export]'") from None
     return OpenEXR

@@ -161,7 +161,7 @@ def open_window(kind: str, size: tuple[int, int], vsync: bool = False):
     if kind not in WINDOWS:
         raise ContextError(f"window must be one of {', '.join(WINDOWS)}, not {kind!r}")
     try:
-        import moderngl_window as mglw
+        import moderngl_window as mglw  # lazy: optional third-party (the viewer extra)
     except ImportError:
         raise ContextError("aogpu view needs moderngl-window: pip install 'aogpu[viewer]'") from None
     try:
