@@ -7,6 +7,7 @@ temporary file and renamed, so a failure never leaves a partial file.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
 import sys
 import time
@@ -39,6 +40,12 @@ from .viewer.state import RESOLUTIONS
 class _OneLineParser(argparse.ArgumentParser):
     def error(self, message: str) -> None:  # argparse prints usage over several lines
         self.exit(2, f"aogpu: error: {message} (see aogpu --help)\n")
+
+
+def _context(args: argparse.Namespace) -> Context:
+    """The command's GL context, released by :func:`main` when the command returns: called in
+    process (tests, scripts), each command would otherwise leave a context behind, current."""
+    return args.resources.enter_context(Context(args.backend))
 
 
 def _resolution(text: str):
@@ -89,7 +96,7 @@ def _save_png(image, path: Path) -> None:
 def cmd_bake(args: argparse.Namespace) -> int:
     if args.out is not None:
         _check_volume_output(Path(args.out), args.encoding)
-    ctx = Context(args.backend)
+    ctx = _context(args)
     volume = bake(args.mesh, args.resolution, eps=args.eps, two_sided=args.two_sided,
                   combine=args.combine, exclude_self=not args.keep_self, context=ctx,
                   memory_budget=args.memory_budget)
@@ -131,7 +138,7 @@ def cmd_export(args: argparse.Namespace) -> int:
 
 
 def cmd_info(args: argparse.Namespace) -> int:
-    ctx = Context(args.backend)
+    ctx = _context(args)
     print(f"backend: {ctx.backend}")
     print(f"GL_RENDERER: {ctx.renderer}")
     print(f"GL_VERSION: {ctx.version}")
@@ -160,7 +167,7 @@ def cmd_demo(args: argparse.Namespace) -> int:
     for path in (out, Path(args.slices) if args.slices else None):
         if path is not None and path.suffix.lower() != ".png":
             raise OutputError(f"output {path} must end in .png")
-    ctx = Context(args.backend)
+    ctx = _context(args)
     model = load_mesh(demo_model())
     volume = bake(model, args.resolution, context=ctx)
     up, seconds = _write_figure(model, volume, ctx, args, out)
@@ -177,7 +184,7 @@ def cmd_render(args: argparse.Namespace) -> int:
     out = Path(args.out)
     if out.suffix.lower() != ".png":
         raise OutputError(f"output {out} must end in .png")
-    ctx = Context(args.backend)
+    ctx = _context(args)
     mesh = load_mesh(args.mesh)
     if args.volume:
         volume = load(args.volume)
@@ -277,7 +284,7 @@ def cmd_bench_accuracy(args: argparse.Namespace) -> int:
         names = args.mesh
         settings = bench_accuracy.Settings(resolutions=args.resolutions or (16, 32, 64),
                                            receivers=args.receivers, rays=args.rays, repeats=args.repeats)
-    ctx = Context(args.backend)
+    ctx = _context(args)
     rows, info = bench_accuracy.run(bench_accuracy.find_meshes(folder, names),
                                     bench_accuracy.default_methods(args.quick), settings, ctx,
                                     progress=not args.no_progress, ups=ups)
@@ -409,7 +416,8 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         parser.print_help(sys.stderr)
         return 2
     try:
-        return args.func(args)
+        with contextlib.ExitStack() as args.resources:
+            return args.func(args)
     except AogpuError as exc:
         message = " ".join(str(exc).split())
         print(f"aogpu: error: {message}", file=sys.stderr)

@@ -31,6 +31,7 @@ def dispatch_2d(groups: int) -> tuple[int, int, int]:
 
 def encode(ctx: Context, grid: Grid, swept: moderngl.Buffer) -> moderngl.Texture3D:
     """Encode into a new RGBA32F 3D texture with LINEAR filtering and CLAMP_TO_EDGE."""
+    ctx.make_current()
     texture = ctx.gl.texture3d(grid.resolution, 4, dtype="f4")
     texture.filter = (moderngl.LINEAR, moderngl.LINEAR)
     texture.repeat_x = texture.repeat_y = texture.repeat_z = False

@@ -94,6 +94,7 @@ def sweep(ctx: Context, grid: Grid, seeds: moderngl.Buffer, combine: str = DEFAU
     a new buffer (``out=None``, cleared), the box must hold every non-zero seed; into the
     previous bake's ``out``, every changed seed (an incremental re-bake).
     """
+    ctx.make_current()
     method = choose_method(ctx, method)
     box = full_box(grid) if occupied is None else np.asarray(occupied, dtype=np.int64)
     swept = out

@@ -161,6 +161,7 @@ def occupied_box(grid: Grid, mesh: Mesh) -> np.ndarray:
 
 def upload(ctx: Context, grid: Grid, mesh: Mesh, method: str = "raster") -> MeshUpload:
     """Put the mesh on the GPU for ``method``; the CPU work here is O(faces) numpy."""
+    ctx.make_current()
     gl = ctx.gl
     verts = grid_vertices(grid, mesh)
     normals64 = face_normals(mesh)
@@ -195,6 +196,7 @@ def voxelize(ctx: Context, grid: Grid, mesh_gpu: MeshUpload, two_sided: bool = F
              into: Coverage | None = None) -> Coverage:
     """Rasterise the uploaded mesh, by the upload's method, into fresh coverage buffers or,
     with ``into``, on top of existing ones (atomic max: what is there stays unless exceeded)."""
+    ctx.make_current()
     gl = ctx.gl
     if into is None:
         into = Coverage(seeds=gl.buffer(reserve=4 * N_OCTANTS * grid.n_cells),
@@ -253,6 +255,7 @@ def _voxelize_columns(ctx: Context, grid: Grid, mesh_gpu: MeshUpload, defines: d
 
 def clear_box(ctx: Context, grid: Grid, coverage: Coverage, box: np.ndarray) -> None:
     """Zero seeds and coverage in the inclusive cell box (2, 3), (x, y, z)."""
+    ctx.make_current()
     extent = box[1] - box[0] + 1
     if np.any(extent <= 0):
         return

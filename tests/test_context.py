@@ -8,8 +8,12 @@ import numpy as np
 import pytest
 
 import aogpu
-from aogpu import Context, ContextError
+from aogpu import Context, ContextError, bake, load_mesh
 from aogpu.gl import context as context_module
+from aogpu.render.figure import View, standard_scene
+from aogpu.render.renderer import Renderer
+
+from conftest import mesh_path
 
 
 def test_default_context_is_gl43_or_newer(ctx):
@@ -69,3 +73,30 @@ def test_hardware_path_adds_gpu_timer_figures(ctx, monkeypatch):
     vol = aogpu.bake(trimesh.creation.box(), 8, context=ctx, voxelize_method="columns", sweep_method="rows")
     assert {f"gpu_{s}" for s in ("upload", "voxelize", "sweep", "encode", "readback")} <= set(vol.timings)
     assert ctx.timer_query() is ctx.timer_query()
+
+
+@pytest.mark.parametrize("other_released", [False, True], ids=["other-current", "other-released"])
+def test_renderer_objects_stay_in_their_own_context(ctx, other_released):
+    """A second context in the process (``aogpu render`` run in-process makes one) must not
+    capture the renderer's objects. Before every Renderer method made its context current, a
+    renderer made after it lived in the other context under names that, in its own, belonged to
+    an earlier renderer: test_golden.py after test_render.py drew a 160x120 corner (or NaN)."""
+    mesh = load_mesh(mesh_path("fandisk"))
+    volume = bake(mesh, 8, context=ctx)
+
+    def scene(size):
+        return standard_scene(mesh, volume, View(), size[0] / size[1])[0]
+
+    with Renderer((96, 72), ctx) as r:
+        clean = r.render(scene((96, 72)))
+    small = Renderer((40, 30), ctx)                  # a module-scoped renderer, still alive
+    small.render(scene((40, 30)))
+    other = Context()                                # now the current context
+    bake(mesh, 8, context=other)
+    if other_released:
+        other.release()                              # leaves no context current
+    small.release()                                  # the module's teardown
+    with Renderer((96, 72), ctx) as r:
+        again = r.render(scene((96, 72)))
+    other.release()
+    assert np.array_equal(again, clean)

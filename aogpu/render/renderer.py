@@ -51,6 +51,10 @@ class Renderer:
             raise SceneError(f"image size must be within 1..{MAX_SIZE} per side, got {width}x{height}")
         self.ctx = context or default_context()
         self.size = (width, height)
+        # Every method that touches GL makes the context current first: objects made while
+        # another context is current (a CLI call's, a window's) are made in that one, and a
+        # later release deletes whatever holds the same name there (tests/test_context.py).
+        self.ctx.make_current()
         gl = self.ctx.gl
         self._color = gl.texture(self.size, 4, dtype="f4")
         self._depth = gl.depth_renderbuffer(self.size)
@@ -97,12 +101,14 @@ class Renderer:
 
     def texture(self, volume: AOVolume) -> moderngl.Texture3D:
         """The RGBA32F 3D texture ``draw`` samples for ``volume`` (uploaded once, then kept)."""
+        self.ctx.make_current()
         return self._texture(volume)
 
     def release_volume(self, volume: AOVolume) -> None:
         """Free ``volume``'s texture now (a viewer re-baking often would otherwise keep every
         texture it ever drew); drawing the volume again uploads it again."""
         key = self._texture_key(volume)
+        self.ctx.make_current()
         tex = self._textures.pop(key, None)
         if tex is not None:
             tex.release()
@@ -129,6 +135,7 @@ class Renderer:
         volumes = scene.volumes if ao else []
         if len(volumes) > MAX_VOLUMES:
             raise SceneError(f"at most {MAX_VOLUMES} AO volumes per scene, got {len(volumes)}")
+        self.ctx.make_current()
         prog = self.program(len(volumes), output, form_factor)
         gl = self.ctx.gl
         fbo = self.fbo if target is None else target
@@ -190,6 +197,7 @@ class Renderer:
     def read(self) -> np.ndarray:
         """The framebuffer as (H, W, 4) float32, row 0 at the top."""
         width, height = self.size
+        self.ctx.make_current()
         raw = self.fbo.read(components=4, dtype="f4")
         return np.frombuffer(raw, dtype=np.float32).reshape(height, width, 4)[::-1].copy()
 
@@ -213,6 +221,9 @@ class Renderer:
         return out
 
     def release(self) -> None:
+        if self.ctx.released:  # its objects went with it
+            return
+        self.ctx.make_current()
         for buffer, _ in self._meshes.values():
             buffer.release()
         for tex in self._textures.values():

@@ -61,6 +61,7 @@ class ViewerRenderer:
         # The renderer's own framebuffer is never drawn into here (frames go to the window's),
         # so keep it tiny.
         self.renderer = Renderer((16, 16), context, reuse_by_identity=True)
+        context.make_current()
         gl = context.gl
         self._cube = gl.buffer(_unit_cube().tobytes())
         self._quad = gl.buffer(np.array([[0, 0], [1, 0], [1, 1], [0, 0], [1, 1], [0, 1]], "f4").tobytes())
@@ -252,10 +253,12 @@ class ViewerRenderer:
         """(H, W, 3) uint8 of ``target`` within ``viewport``, row 0 at the top."""
         if viewport is None:
             viewport = (0, 0) + tuple(target.size)
+        self.ctx.make_current()
         raw = target.read(viewport=viewport, components=3, alignment=1)
         return np.frombuffer(raw, np.uint8).reshape(viewport[3], viewport[2], 3)[::-1].copy()
 
     def release(self) -> None:
+        self.ctx.make_current()
         for _, _, tex in self._octants.values():
             tex.release()
         for _, buf, _ in self._voxels.values():
