@@ -12,6 +12,9 @@ REPO = Path(__file__).resolve().parents[1]
 #: The shared test meshes: beside the checkout (``../shared/meshes``, as the CLI's default), or
 #: wherever ``AOGPU_MESHES`` says (a worktree or a clone somewhere else).
 SHARED_MESHES = Path(os.environ.get("AOGPU_MESHES") or REPO.parent / "shared" / "meshes")
+#: Logs a test's helper processes write (Xvfb, the viewer, Chromium's console); ``.ci/run``
+#: prints their last lines when a run fails.
+LOGS = REPO / "tests" / "output" / "logs"
 MESH_NAMES = ["plant2", "stanford-bunny", "spot", "teapot", "fandisk"]
 
 

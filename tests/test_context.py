@@ -100,3 +100,17 @@ def test_renderer_objects_stay_in_their_own_context(ctx, other_released):
         again = r.render(scene((96, 72)))
     other.release()
     assert np.array_equal(again, clean)
+
+
+def test_default_context_is_replaced_once_released(monkeypatch):
+    # On a process-wide default of its own: other tests' objects may live in the real one.
+    monkeypatch.setattr(context_module, "_default", None)
+    first = context_module.default_context()
+    assert context_module.default_context() is first
+    first.release()
+    second = context_module.default_context()
+    try:
+        assert second is not first and not second.released
+        assert second.renderer
+    finally:
+        second.release()

@@ -1,14 +1,22 @@
 """`aogpu view` in a real X window: Xvfb, the pyglet window, key presses from xdotool,
 screenshots from the viewer's P key and of the X screen itself (Pillow's ImageGrab).
 
-Marked ``xvfb`` (not in the default run): ``apt-get install -y xvfb xdotool`` and
-``pip install -e ".[test]"``, then ``python -m pytest -m xvfb``.
+Marked ``xvfb`` and part of the default run: ``apt-get install -y xvfb xdotool`` (``.ci/run``
+does); without them it is skipped, except under ``CI=true``, where it fails.
+
+Nothing here sleeps for a fixed time: Xvfb reports its display on a pipe once it accepts
+clients (``-displayfd``, so no display number is guessed), and every other wait polls the
+viewer's frame log or its screenshot folder for the frame it needs. The time limits only
+catch a hang, so they are generous: a first start compiles every shader on llvmpipe, on a
+machine that may be busy. Xvfb's and the viewer's output go to ``tests/output/logs/``
+(``.ci/run`` prints their last lines when a run fails).
 """
 
 from __future__ import annotations
 
 import json
 import os
+import select
 import shutil
 import subprocess
 import sys
@@ -17,14 +25,19 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from PIL import Image, ImageGrab
 
-from conftest import mesh_path
+from conftest import LOGS, mesh_path
 
 pytestmark = pytest.mark.xvfb
 
 SIZE = (1280, 720)
 #: Rows below the text panel with the key help hidden (about 9 lines of 16 pixels).
 PANEL_BOTTOM = 240
+#: Limits that only catch a hang (seconds): the first frames include compiling every shader
+#: on llvmpipe with a cold Mesa cache, measured at about 10 s on an idle 2-core machine.
+START_S = 300.0
+WAIT_S = 180.0
 
 
 def _need(tool: str, package: str) -> str:
@@ -41,16 +54,21 @@ def _need(tool: str, package: str) -> str:
 def display():
     """An Xvfb server on a free display; stopped by its own pid afterwards."""
     xvfb = _need("Xvfb", "xvfb")
+    LOGS.mkdir(parents=True, exist_ok=True)
+    log = open(LOGS / "xvfb.log", "w")
     read_fd, write_fd = os.pipe()
     proc = subprocess.Popen([xvfb, "-displayfd", str(write_fd), "-screen", "0", f"{SIZE[0]}x{SIZE[1]}x24",
                              "-nolisten", "tcp"], pass_fds=(write_fd,),
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+                            stdout=log, stderr=subprocess.STDOUT)
     os.close(write_fd)
     pid = proc.pid
     try:
         with os.fdopen(read_fd) as f:
-            number = f.readline().strip()           # Xvfb writes the display once it is ready
-        assert number.isdigit(), f"Xvfb (pid {pid}) did not report a display"
+            # Xvfb writes the display number once it accepts clients; EOF if it exits first.
+            ready, _, _ = select.select([f], [], [], START_S)
+            number = f.readline().strip() if ready else ""
+        assert number.isdigit(), (f"Xvfb (pid {pid}) reported no display in {START_S:.0f} s "
+                                  f"(exit code {proc.poll()}); see {LOGS / 'xvfb.log'}")
         yield f":{number}"
     finally:
         os.kill(pid, 15)
@@ -59,6 +77,7 @@ def display():
         except subprocess.TimeoutExpired:
             os.kill(pid, 9)
             proc.wait()
+        log.close()
 
 
 class Viewer:
@@ -68,36 +87,41 @@ class Viewer:
         self.shots = tmp / "shots"
         self.shots.mkdir()
         env = dict(os.environ, DISPLAY=display)
+        # Output to a file, not a pipe: a pipe nobody reads fills up and stalls the viewer.
+        self.output = LOGS / "viewer.log"
+        self._output = open(self.output, "w")
         self.proc = subprocess.Popen(
             [sys.executable, "-m", "aogpu.cli", "view", str(mesh_path("plant2")), "--size", f"{SIZE[0]}x{SIZE[1]}",
              "--screenshots", str(self.shots), "--log", str(self.log)],
-            env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
+            env=env, stdout=self._output, stderr=subprocess.STDOUT)
         self.xdotool = _need("xdotool", "xdotool")
-        self.wait(lambda f: len(f) >= 3, "the first frames")
+        self.wait(lambda f: len(f) >= 3, "the first frames", START_S)
         out = self._xdo("search", "--sync", "--name", "aogpu view")
         self.window = out.split()[0]
         self._xdo("windowfocus", "--sync", self.window)
 
     def _xdo(self, *args: str) -> str:
         return subprocess.run([self.xdotool, *args], env=dict(os.environ, DISPLAY=self.display), check=True,
-                              capture_output=True, text=True, timeout=30).stdout
+                              capture_output=True, text=True, timeout=WAIT_S).stdout
 
     def frames(self) -> list[dict]:
         if not self.log.exists():
             return []
         return [json.loads(line) for line in self.log.read_text().splitlines() if line.endswith("}")]
 
-    def wait(self, cond, what: str, timeout: float = 60.0) -> list[dict]:
+    def wait(self, cond, what: str, timeout: float = WAIT_S) -> list[dict]:
+        """Poll the frame log until ``cond(frames)``; fails if the viewer exits first."""
         end = time.monotonic() + timeout
         while time.monotonic() < end:
             if self.proc.poll() is not None:
                 raise AssertionError(f"viewer exited ({self.proc.returncode}) waiting for {what}: "
-                                     + self.proc.stdout.read().decode(errors="replace")[-2000:])
+                                     + self.output.read_text(errors="replace")[-2000:])
             f = self.frames()
             if cond(f):
                 return f
             time.sleep(0.05)
-        raise AssertionError(f"timed out waiting for {what}")
+        raise AssertionError(f"no {what} within {timeout:.0f} s ({len(self.frames())} frames logged); "
+                             f"see {self.output}")
 
     def key(self, name: str, settle_frames: int = 3) -> dict:
         """Press ``name`` and wait until a few frames after it have been drawn."""
@@ -107,11 +131,9 @@ class Viewer:
 
     def screenshot(self) -> tuple[np.ndarray, np.ndarray]:
         """(the viewer's own P screenshot, a grab of the X screen), both (H, W, 3) uint8."""
-        from PIL import Image, ImageGrab
-
         before = set(self.shots.glob("aogpu-view-*.png"))
         self.key("p", settle_frames=1)
-        end = time.monotonic() + 30
+        end = time.monotonic() + WAIT_S
         while not (set(self.shots.glob("aogpu-view-*.png")) - before) and time.monotonic() < end:
             time.sleep(0.05)
         new = sorted(set(self.shots.glob("aogpu-view-*.png")) - before)
@@ -122,16 +144,17 @@ class Viewer:
 
     def screen_matches(self, own: np.ndarray, tries: int = 10) -> float:
         """Smallest fraction of pixels differing between ``own`` and grabs of the X screen,
-        below the text panel (which shows "screenshot PATH" only from the next frame on)."""
-        from PIL import ImageGrab
-
+        below the text panel (which shows "screenshot PATH" only from the next frame on).
+        Each grab follows a newly logged frame, so the screenshot's own frame has been swapped
+        onto the screen however slowly the viewer draws."""
         best = 1.0
         for _ in range(tries):
+            n = len(self.frames())
+            self.wait(lambda f: len(f) > n, "a frame before grabbing the screen")
             screen = np.asarray(ImageGrab.grab(xdisplay=self.display).convert("RGB"))
             best = min(best, _differs(own[PANEL_BOTTOM:], screen[PANEL_BOTTOM:]))
             if best < 0.002:
                 break
-            time.sleep(0.1)
         return best
 
     def drag(self, start: tuple[int, int], end: tuple[int, int], steps: int = 6) -> None:
@@ -150,10 +173,11 @@ class Viewer:
         if self.proc.poll() is None:
             self._xdo("key", "Escape")
             try:
-                self.proc.wait(timeout=20)
+                self.proc.wait(timeout=WAIT_S)
             except subprocess.TimeoutExpired:
                 os.kill(self.proc.pid, 9)
                 self.proc.wait()
+        self._output.close()
         return self.proc.returncode
 
 

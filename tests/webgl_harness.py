@@ -18,6 +18,14 @@ from typing import Iterator
 from urllib.parse import urlencode
 
 REPO = Path(__file__).resolve().parents[1]
+#: Chromium's console, page by page (``.ci/run`` prints its last lines when a run fails).
+CONSOLE_LOG = REPO / "tests" / "output" / "logs" / "chromium-console.log"
+#: Limits that only catch a hang (seconds), far above what is measured: the first start of a
+#: freshly installed Chromium builds its font cache and profile (several seconds on an idle
+#: machine), and SwiftShader compiles and draws on a CPU that other work may be using.
+#: Playwright's own defaults (30 s for launch, navigation and every wait) are not enough then.
+LAUNCH_S = 300.0
+PAGE_S = 180.0
 CHROMIUM = os.environ.get("AOGPU_CHROMIUM") or shutil.which("chromium") or "/usr/bin/chromium"
 # WebGL2 without a GPU: ANGLE on SwiftShader (Chromium's CPU Vulkan). Everything that would
 # reach the network is off, and each run gets a fresh profile.
@@ -71,19 +79,33 @@ def browser(user_data_dir: Path):
     with sync_playwright() as pw:
         context = pw.chromium.launch_persistent_context(
             str(user_data_dir), executable_path=CHROMIUM, headless=True, args=CHROMIUM_ARGS,
-            viewport={"width": 1100, "height": 760}, device_scale_factor=1)
+            viewport={"width": 1100, "height": 760}, device_scale_factor=1, timeout=LAUNCH_S * 1e3)
+        context.set_default_timeout(PAGE_S * 1e3)             # waits, clicks, screenshots
+        context.set_default_navigation_timeout(PAGE_S * 1e3)  # page.goto up to the load event
         try:
             yield context
         finally:
             context.close()
 
 
-def open_page(context, url: str, timeout_s: float = 90.0):
-    """Open ``url``, wait until the sample reports ready (or an error); returns (page, console messages)."""
+def _log_console(url: str, kind: str, text: str) -> None:
+    CONSOLE_LOG.parent.mkdir(parents=True, exist_ok=True)
+    with open(CONSOLE_LOG, "a") as f:
+        f.write(f"{kind}: {text}  [{url}]\n")
+
+
+def open_page(context, url: str, timeout_s: float = PAGE_S):
+    """Open ``url``, wait until the sample reports ready (or an error): the page sets
+    ``window.aogpu.ready`` after its first frame; returns (page, console messages)."""
     page = context.new_page()
     messages: list[tuple[str, str]] = []
-    page.on("console", lambda m: messages.append((m.type, m.text)))
-    page.on("pageerror", lambda e: messages.append(("pageerror", str(e))))
+
+    def record(kind: str, text: str) -> None:
+        messages.append((kind, text))
+        _log_console(url, kind, text)
+
+    page.on("console", lambda m: record(m.type, m.text))
+    page.on("pageerror", lambda e: record("pageerror", str(e)))
     page.goto(url)
     page.wait_for_function("window.aogpu && (window.aogpu.ready || window.aogpu.error)", timeout=timeout_s * 1e3)
     return page, messages

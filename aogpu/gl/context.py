@@ -222,8 +222,9 @@ _default: Optional[Context] = None
 
 
 def default_context() -> Context:
-    """The process-wide context that ``aogpu.bake`` uses when none is given."""
+    """The process-wide context that ``aogpu.bake`` uses when none is given (a new one if the
+    last was released: a cached released context would fail every later default bake)."""
     global _default
-    if _default is None:
+    if _default is None or _default.released:
         _default = Context()
     return _default
