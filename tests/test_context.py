@@ -6,6 +6,7 @@ import ctypes.util
 
 import numpy as np
 import pytest
+import trimesh
 
 import aogpu
 from aogpu import Context, ContextError, bake, load_mesh
@@ -43,13 +44,16 @@ def test_environment_variable_picks_the_backend(monkeypatch):
 
 @pytest.mark.skipif(ctypes.util.find_library("OSMesa") is None, reason="libosmesa6 not installed")
 def test_osmesa_backend_bakes_like_egl(ctx):
-    import trimesh
-
+    sphere = trimesh.creation.icosphere()
+    egl = aogpu.bake(sphere, 12, context=ctx)      # the EGL context current, as EGL sees it
     with Context("osmesa") as c:
         assert c.backend == "osmesa"
-        vol = aogpu.bake(trimesh.creation.icosphere(), 12, context=c)
-    np.testing.assert_allclose(vol.data, aogpu.bake(trimesh.creation.icosphere(), 12, context=ctx).data,
-                               atol=1e-6)
+        vol = aogpu.bake(sphere, 12, context=c)
+    np.testing.assert_allclose(vol.data, egl.data, atol=1e-6)
+    # And EGL works again after OSMesa held Mesa's GL dispatch: without the unbind in
+    # Context.make_current this bake failed ("cannot create buffer", or a 3D texture limit
+    # of 0) whenever nothing else had been made current in between, i.e. in some test orders.
+    np.testing.assert_array_equal(aogpu.bake(sphere, 12, context=ctx).data, egl.data)
 
 
 def test_error_lists_what_was_tried(monkeypatch):
@@ -67,8 +71,6 @@ def test_error_lists_what_was_tried(monkeypatch):
 def test_hardware_path_adds_gpu_timer_figures(ctx, monkeypatch):
     # llvmpipe's timer values are meaningless, so only the plumbing is checked here: on a
     # hardware device each stage also reports its GL timer-query time as gpu_<stage>.
-    import trimesh
-
     monkeypatch.setattr(type(ctx), "is_software", property(lambda self: False))
     vol = aogpu.bake(trimesh.creation.box(), 8, context=ctx, voxelize_method="columns", sweep_method="rows")
     assert {f"gpu_{s}" for s in ("upload", "voxelize", "sweep", "encode", "readback")} <= set(vol.timings)

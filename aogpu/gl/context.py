@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import ctypes
 import os
 import time
 from typing import Any, Mapping, Optional
@@ -32,6 +33,27 @@ def _create(backend: str) -> tuple[moderngl.Context, Any]:
             loader.release()
             raise
     raise ContextError(f"unknown GL backend {backend!r}; choose one of {', '.join(BACKENDS)}")
+
+
+#: The backend of the aogpu context this process last made current (GL runs on one thread).
+_last_backend: Optional[str] = None
+
+
+def _egl_unbind() -> None:
+    """Tell EGL that none of its contexts is current. OSMesa and Mesa's EGL share one GL
+    dispatch (libglapi): after an OSMesa context was current (or destroyed), EGL still
+    believes its last context is current, so making that one current again changes nothing
+    and every GL call goes nowhere (GL_MAX_3D_TEXTURE_SIZE reads 0, buffers cannot be made;
+    measured on Mesa llvmpipe). Unbinding first makes the next eglMakeCurrent a real switch."""
+    try:
+        egl = ctypes.CDLL("libEGL.so.1")
+    except OSError:
+        return
+    egl.eglGetCurrentDisplay.restype = ctypes.c_void_p
+    egl.eglMakeCurrent.argtypes = [ctypes.c_void_p] * 4
+    display = egl.eglGetCurrentDisplay()
+    if display:
+        egl.eglMakeCurrent(display, None, None, None)
 
 
 class Context:
@@ -146,9 +168,13 @@ class Context:
         silently do nothing; both measured on EGL/llvmpipe). Every aogpu entry point that
         touches the GPU calls this first.
         """
+        global _last_backend
         if self.released:
             raise ContextError("this aogpu.Context was released; create a new one")
+        if _last_backend == "osmesa" and self.backend != "osmesa":
+            _egl_unbind()
         self.gl.__enter__()
+        _last_backend = self.backend
 
     def unbind_framebuffer(self) -> None:
         """Bind framebuffer 0. Call before releasing a framebuffer that is bound: moderngl
