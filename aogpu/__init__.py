@@ -11,12 +11,13 @@ from .mesh import Mesh, load_mesh
 from .grid import CellSize, Grid, Longest, OCTANT_SIGNS
 from .volume import AOVolume
 from .export import load  # the file formats; importing them gives AOVolume.save its writer
+from .options import BakeOptions
 from .cache import BakeCache
 from .bake import bake
 from . import reference  # noqa: F401  (aogpu.reference.bake, the numpy mirror)
 
 __all__ = [
-    "AOVolume", "AogpuError", "BakeCache", "CellSize", "Context", "ContextError", "GPUError", "Grid",
+    "AOVolume", "AogpuError", "BakeCache", "BakeOptions", "CellSize", "Context", "ContextError", "GPUError", "Grid",
     "GridError", "Longest", "Mesh", "MeshError", "OCTANT_SIGNS", "OutputError", "SceneError",
     "ShaderError", "VolumeFileError", "bake", "load", "load_mesh",
     "__version__",

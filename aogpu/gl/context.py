@@ -5,6 +5,7 @@ from __future__ import annotations
 import ctypes
 import os
 import time
+import weakref
 from typing import Any, Mapping, Optional
 
 import moderngl
@@ -92,6 +93,7 @@ class Context:
                 + "; ".join(failures)
             )
         self.creation_seconds = time.perf_counter() - start
+        _owned.add(self)
         self.make_current()
         self._default_fbo: Any = None
         self._programs: dict[tuple, Any] = {}
@@ -245,6 +247,14 @@ class Context:
 
 
 _default: Optional[Context] = None
+# Contexts made by Context() (not wrap()), so the CLI can release the ones its command made
+# however it ends, Ctrl-C and SIGTERM included.
+_owned: "weakref.WeakSet[Context]" = weakref.WeakSet()
+
+
+def owned_contexts() -> list[Context]:
+    """The contexts made by ``Context()`` in this process that are alive and not released."""
+    return [c for c in list(_owned) if not c.released]
 
 
 def default_context() -> Context:
