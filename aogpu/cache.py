@@ -14,7 +14,8 @@ from pathlib import Path
 from typing import Optional
 
 from .errors import VolumeFileError
-from .volume import AOVolume, load
+from .export import load
+from .volume import AOVolume
 
 
 class BakeCache:

@@ -286,7 +286,7 @@ def cmd_render(args: argparse.Namespace) -> int:
     from .bake import bake
     from .gl.context import Context
     from .mesh import load_mesh
-    from .volume import load
+    from .export import load
 
     out = Path(args.out)
     if out.suffix.lower() != ".png":

@@ -79,7 +79,7 @@ class Mesh:
 
 
 def _from_trimesh(obj: Any, name: str) -> tuple[np.ndarray, np.ndarray, Any]:
-    import trimesh
+    import trimesh  # lazy: a heavy third-party import (~0.15 s) only mesh files and objects need
 
     colour = mean_colour(obj)
     if isinstance(obj, trimesh.Scene):
@@ -236,7 +236,7 @@ def load_mesh(source: MeshSource) -> Mesh:
         vertices, faces = source
     else:
         try:
-            import trimesh
+            import trimesh  # lazy: a heavy third-party import (~0.15 s)
         except ImportError:  # pragma: no cover - trimesh is a dependency
             trimesh = None
         if trimesh is not None and isinstance(source, (trimesh.Trimesh, trimesh.Scene)):

@@ -26,7 +26,7 @@ from typing import Any, Mapping, Optional, Sequence, Union
 
 import numpy as np
 
-from . import __version__
+from .version import __version__
 from .errors import GridError
 from .grid import (COMBINE_MODES, DEFAULT_COMBINE, DEFAULT_EPS, DEFAULT_EXCLUDE_SELF, PROPAGATIONS, SWEEP_METHODS,
                    VOXELIZE_METHODS, CellSize, Grid, Longest, Resolution, check_bounds, fitted_grid,

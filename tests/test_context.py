@@ -6,10 +6,15 @@ import ctypes.util
 
 import numpy as np
 import pytest
+import trimesh
 
 import aogpu
-from aogpu import Context, ContextError
+from aogpu import Context, ContextError, bake, load_mesh
 from aogpu.gl import context as context_module
+from aogpu.render.figure import View, standard_scene
+from aogpu.render.renderer import Renderer
+
+from conftest import mesh_path
 
 
 def test_default_context_is_gl43_or_newer(ctx):
@@ -39,13 +44,16 @@ def test_environment_variable_picks_the_backend(monkeypatch):
 
 @pytest.mark.skipif(ctypes.util.find_library("OSMesa") is None, reason="libosmesa6 not installed")
 def test_osmesa_backend_bakes_like_egl(ctx):
-    import trimesh
-
+    sphere = trimesh.creation.icosphere()
+    egl = aogpu.bake(sphere, 12, context=ctx)      # the EGL context current, as EGL sees it
     with Context("osmesa") as c:
         assert c.backend == "osmesa"
-        vol = aogpu.bake(trimesh.creation.icosphere(), 12, context=c)
-    np.testing.assert_allclose(vol.data, aogpu.bake(trimesh.creation.icosphere(), 12, context=ctx).data,
-                               atol=1e-6)
+        vol = aogpu.bake(sphere, 12, context=c)
+    np.testing.assert_allclose(vol.data, egl.data, atol=1e-6)
+    # And EGL works again after OSMesa held Mesa's GL dispatch: without the unbind in
+    # Context.make_current this bake failed ("cannot create buffer", or a 3D texture limit
+    # of 0) whenever nothing else had been made current in between, i.e. in some test orders.
+    np.testing.assert_array_equal(aogpu.bake(sphere, 12, context=ctx).data, egl.data)
 
 
 def test_error_lists_what_was_tried(monkeypatch):
@@ -63,9 +71,48 @@ def test_error_lists_what_was_tried(monkeypatch):
 def test_hardware_path_adds_gpu_timer_figures(ctx, monkeypatch):
     # llvmpipe's timer values are meaningless, so only the plumbing is checked here: on a
     # hardware device each stage also reports its GL timer-query time as gpu_<stage>.
-    import trimesh
-
     monkeypatch.setattr(type(ctx), "is_software", property(lambda self: False))
     vol = aogpu.bake(trimesh.creation.box(), 8, context=ctx, voxelize_method="columns", sweep_method="rows")
     assert {f"gpu_{s}" for s in ("upload", "voxelize", "sweep", "encode", "readback")} <= set(vol.timings)
     assert ctx.timer_query() is ctx.timer_query()
+
+
+@pytest.mark.parametrize("other_released", [False, True], ids=["other-current", "other-released"])
+def test_renderer_objects_stay_in_their_own_context(ctx, other_released):
+    """A second context in the process (``aogpu render`` run in-process makes one) must not
+    capture the renderer's objects. Before every Renderer method made its context current, a
+    renderer made after it lived in the other context under names that, in its own, belonged to
+    an earlier renderer: test_golden.py after test_render.py drew a 160x120 corner (or NaN)."""
+    mesh = load_mesh(mesh_path("fandisk"))
+    volume = bake(mesh, 8, context=ctx)
+
+    def scene(size):
+        return standard_scene(mesh, volume, View(), size[0] / size[1])[0]
+
+    with Renderer((96, 72), ctx) as r:
+        clean = r.render(scene((96, 72)))
+    small = Renderer((40, 30), ctx)                  # a module-scoped renderer, still alive
+    small.render(scene((40, 30)))
+    other = Context()                                # now the current context
+    bake(mesh, 8, context=other)
+    if other_released:
+        other.release()                              # leaves no context current
+    small.release()                                  # the module's teardown
+    with Renderer((96, 72), ctx) as r:
+        again = r.render(scene((96, 72)))
+    other.release()
+    assert np.array_equal(again, clean)
+
+
+def test_default_context_is_replaced_once_released(monkeypatch):
+    # On a process-wide default of its own: other tests' objects may live in the real one.
+    monkeypatch.setattr(context_module, "_default", None)
+    first = context_module.default_context()
+    assert context_module.default_context() is first
+    first.release()
+    second = context_module.default_context()
+    try:
+        assert second is not first and not second.released
+        assert second.renderer
+    finally:
+        second.release()

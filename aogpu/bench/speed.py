@@ -21,6 +21,7 @@ from ..options import BakeOptions
 from ..cache import BakeCache
 from ..gl.context import Context
 from ..grid import Longest
+from ..incremental import LiveBake, touched_box
 from ..mesh import Mesh, load_mesh
 from ..sweep import SWEEP_METHODS, full_box, sweep
 from ..voxelize import VOXELIZE_METHODS, occupied_box, upload, voxelize
@@ -97,8 +98,6 @@ def _sweep_time(ctx: Context, mesh: Mesh, res: int, method: str, skip: bool, rep
 
 def _incremental_row(ctx: Context, mesh: Mesh, res: int, repeats: int) -> list[str]:
     """Full bake against an incremental re-bake after an edit touching about 1% of the cells."""
-    from ..incremental import LiveBake, touched_box
-
     live = LiveBake(mesh, res, context=ctx)
     center = mesh.vertices[len(mesh.vertices) // 3]
     dist = np.linalg.norm(mesh.vertices - center, axis=1)
@@ -134,7 +133,7 @@ def _incremental_row(ctx: Context, mesh: Mesh, res: int, repeats: int) -> list[s
 def run(meshes: Sequence[Path], resolutions: Sequence[int], repeats: int, scaling_mesh: Optional[Path],
         subdivisions: int, backend: Optional[str], progress: bool = True, process_runs: int = 5) -> str:
     """All tables as Markdown text."""
-    from tqdm import tqdm
+    from tqdm import tqdm  # lazy: optional third-party (the bench extra)
 
     ctx = Context(backend)
     out = [f"GL_RENDERER: {ctx.renderer}", f"hot path, ms: median (min, ±spread) of {repeats} runs after a warm-up", ""]
@@ -251,7 +250,7 @@ def run(meshes: Sequence[Path], resolutions: Sequence[int], repeats: int, scalin
             rows.append([f"occupied-box skip, {spot.name} 64³, {label}", str(off), str(on),
                          f"{off.median / on.median:.2f}×"])
         bar.update(2)
-        import trimesh
+        import trimesh  # lazy: a heavy third-party import
 
         plate = load_mesh(trimesh.creation.box(extents=(4.0, 0.05, 4.0)))
         cube = _repeat(lambda: bake(plate, 64, context=ctx).timings["total"], repeats)

@@ -13,6 +13,7 @@ from pathlib import Path
 from typing import Callable, Optional, Sequence
 
 import numpy as np
+from PIL import Image
 
 from ..atomic import atomic_path
 from ..bake import bake
@@ -81,8 +82,6 @@ def screenshot_path(folder: Path) -> Path:
 
 
 def save_png(image: np.ndarray, path: Path) -> Path:
-    from PIL import Image
-
     with atomic_path(path, suffix=".png") as tmp:
         Image.fromarray(image).save(tmp, format="PNG")
         umask = os.umask(0)
@@ -162,7 +161,7 @@ def open_window(kind: str, size: tuple[int, int], vsync: bool = False):
     if kind not in WINDOWS:
         raise ContextError(f"window must be one of {', '.join(WINDOWS)}, not {kind!r}")
     try:
-        import moderngl_window as mglw
+        import moderngl_window as mglw  # lazy: optional third-party (the viewer extra)
     except ImportError:
         raise ContextError("aogpu view needs moderngl-window: pip install 'aogpu[viewer]'") from None
     try:
