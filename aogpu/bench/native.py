@@ -1,5 +1,7 @@
-"""The single-thread C sweep (``native_sweep.c``), compiled on first use with the system's
-C compiler; ``None`` where there is none (the benchmark then says so)."""
+"""Native helpers compiled on first use with the system's C compiler: the single-thread C
+sweep (``native_sweep.c``) and the exact point-to-mesh distance of the distance benchmark's
+ground truth (``native_distance.c``); ``None`` where there is no compiler (the benchmark then
+says so)."""
 
 from __future__ import annotations
 
@@ -23,25 +25,53 @@ def _cache_dir() -> Path:
     return Path(base) / "native"
 
 
-@lru_cache(maxsize=1)
-def native_sweep() -> Optional[Callable[[np.ndarray], np.ndarray]]:
-    """A function seeds (8, nz, ny, nx) float32 -> swept values, or None without a compiler."""
+def _compile(source_path: Path, name: str) -> Optional[ctypes.CDLL]:
     cc = shutil.which(os.environ.get("CC", "cc")) or shutil.which("gcc")
     if cc is None:
         return None
-    source = _SOURCE.read_bytes()
+    source = source_path.read_bytes()
     tag = hashlib.sha256(source + cc.encode()).hexdigest()[:16]
-    lib_path = _cache_dir() / f"native_sweep_{tag}.so"
+    lib_path = _cache_dir() / f"{name}_{tag}.so"
     if not lib_path.exists():
         lib_path.parent.mkdir(parents=True, exist_ok=True)
         with tempfile.TemporaryDirectory(dir=lib_path.parent) as tmp:
             out = Path(tmp) / "lib.so"
-            r = subprocess.run([cc, "-O3", "-march=native", "-shared", "-fPIC", str(_SOURCE), "-o", str(out)],
-                               capture_output=True, text=True)
+            r = subprocess.run([cc, "-O3", "-march=native", "-shared", "-fPIC", str(source_path), "-o", str(out),
+                                "-lm"], capture_output=True, text=True)
             if r.returncode != 0:
                 return None
             os.replace(out, lib_path)
-    lib = ctypes.CDLL(str(lib_path))
+    return ctypes.CDLL(str(lib_path))
+
+
+@lru_cache(maxsize=1)
+def native_distance() -> Optional[Callable[[np.ndarray, np.ndarray], np.ndarray]]:
+    """A function (triangles (F, 3, 3), points (N, 3)) -> exact unsigned distance (N,) float64,
+    or None without a compiler."""
+    lib = _compile(Path(__file__).with_name("native_distance.c"), "native_distance")
+    if lib is None:
+        return None
+    fn = lib.aogpu_native_distance
+    fn.restype = ctypes.c_int
+    fn.argtypes = [ctypes.c_void_p, ctypes.c_long, ctypes.c_void_p, ctypes.c_long, ctypes.c_void_p]
+
+    def run(triangles: np.ndarray, points: np.ndarray) -> np.ndarray:
+        t = np.ascontiguousarray(triangles, dtype=np.float64).reshape(-1, 9)
+        p = np.ascontiguousarray(points, dtype=np.float64).reshape(-1, 3)
+        out = np.empty(len(p))
+        if fn(t.ctypes.data, len(t), p.ctypes.data, len(p), out.ctypes.data) != 0:
+            raise MemoryError("native_distance: out of memory")
+        return out
+
+    return run
+
+
+@lru_cache(maxsize=1)
+def native_sweep() -> Optional[Callable[[np.ndarray], np.ndarray]]:
+    """A function seeds (8, nz, ny, nx) float32 -> swept values, or None without a compiler."""
+    lib = _compile(_SOURCE, "native_sweep")
+    if lib is None:
+        return None
     fn = lib.aogpu_native_sweep
     fn.restype = None
     fn.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_int, ctypes.c_int, ctypes.c_int]

@@ -40,27 +40,23 @@ def triangles_touch_boxes(tri: np.ndarray, centers: np.ndarray, half: float = 0.
     return ok
 
 
-def voxelize(grid: Grid, grid_vertices: np.ndarray, faces: np.ndarray, normals: np.ndarray,
-             two_sided: bool = False, half: float = 0.5) -> tuple[np.ndarray, np.ndarray]:
-    """Seeds (8, nz, ny, nx) float64 and coverage (nz, ny, nx) bool.
+def candidate_pairs(grid: Grid, grid_vertices: np.ndarray, faces: np.ndarray,
+                    half: float = 0.5) -> tuple[np.ndarray, np.ndarray]:
+    """Every (flat cell index, triangle index) pair whose closed overlap test passes, int64.
 
-    ``grid_vertices`` (V, 3) are in grid coordinates, ``faces`` (F, 3) and ``normals`` (F, 3)
-    unit face normals in mesh space. ``half`` is the half-size of the tested box: 0.5 is the
-    cell; tests pass 0.5 -/+ a margin to bracket the GPU's float32 rounding.
+    ``grid_vertices`` (V, 3) in grid coordinates, ``faces`` (F, 3); ``half`` as in
+    :func:`voxelize`. Flat index ``(z * ny + y) * nx + x``.
     """
     nx, ny, nz = grid.resolution
     res = np.array([nx, ny, nz])
     tri = np.asarray(grid_vertices, dtype=np.float64)[faces]
-    face_seeds = octant_seeds(normals, two_sided)
     pad = half - 0.5
     lo = np.ceil(tri.min(axis=1) - pad).astype(np.int64) - 1
     hi = np.floor(tri.max(axis=1) + pad).astype(np.int64)
     lo = np.maximum(lo, 0)
     hi = np.minimum(hi, res - 1)
     counts = np.prod(np.maximum(hi - lo + 1, 0), axis=1)
-
-    seeds = np.zeros((N_OCTANTS, nz * ny * nx))
-    covered = np.zeros(nz * ny * nx, dtype=bool)
+    cells_out, tris_out = [], []
     start = 0
     while start < len(tri):
         # Take triangles until the chunk holds about _MAX_PAIRS candidate cells.
@@ -77,9 +73,28 @@ def voxelize(grid: Grid, grid_vertices: np.ndarray, faces: np.ndarray, normals: 
             cell = lo[pair_tri] + off
             hit = triangles_touch_boxes(tri[pair_tri], cell + 0.5, half)
             cell, pt = cell[hit], pair_tri[hit]
-            flat = (cell[:, 2] * ny + cell[:, 1]) * nx + cell[:, 0]
-            covered[flat] = True
-            for o in range(N_OCTANTS):
-                np.maximum.at(seeds[o], flat, face_seeds[pt, o])
+            cells_out.append((cell[:, 2] * ny + cell[:, 1]) * nx + cell[:, 0])
+            tris_out.append(pt)
         start = stop
+    if not cells_out:
+        return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
+    return np.concatenate(cells_out), np.concatenate(tris_out)
+
+
+def voxelize(grid: Grid, grid_vertices: np.ndarray, faces: np.ndarray, normals: np.ndarray,
+             two_sided: bool = False, half: float = 0.5) -> tuple[np.ndarray, np.ndarray]:
+    """Seeds (8, nz, ny, nx) float64 and coverage (nz, ny, nx) bool.
+
+    ``grid_vertices`` (V, 3) are in grid coordinates, ``faces`` (F, 3) and ``normals`` (F, 3)
+    unit face normals in mesh space. ``half`` is the half-size of the tested box: 0.5 is the
+    cell; tests pass 0.5 -/+ a margin to bracket the GPU's float32 rounding.
+    """
+    nx, ny, nz = grid.resolution
+    face_seeds = octant_seeds(normals, two_sided)
+    flat, pt = candidate_pairs(grid, grid_vertices, faces, half)
+    seeds = np.zeros((N_OCTANTS, nz * ny * nx))
+    covered = np.zeros(nz * ny * nx, dtype=bool)
+    covered[flat] = True
+    for o in range(N_OCTANTS):
+        np.maximum.at(seeds[o], flat, face_seeds[pt, o])
     return seeds.reshape((N_OCTANTS, nz, ny, nx)), covered.reshape((nz, ny, nx))

@@ -60,17 +60,12 @@ void octantSeeds(vec3 n, out float seeds[8])
     }
 }
 
-#ifdef AO_VOXELIZE_WRITES
-layout(std430, binding = 0) buffer Seeds { uint seeds[]; };      // [o][z][y][x], float bits
-layout(std430, binding = 1) buffer Covered { uint covered[]; };  // [z][y][x], 0 or 1
-
 float depthOf(vec3 p, int axis) { return axis == 0 ? p.x : (axis == 1 ? p.y : p.z); }
 
-// Test every cell of column `pix` (in the projection plane of `axis`) that the triangle's
-// plane can reach over the column's closed square, and record coverage and seeds with
-// atomic max. Seeds are non-negative floats, so their bit patterns order like the values
-// and atomicMax on uint is exact. One extra cell each side absorbs float rounding.
-void voxelizeColumn(ivec2 pix, int axis, vec3 a, vec3 b, vec3 c, float faceSeeds[8])
+// The cells [k0, k1] along `axis` of column `pix` (in the projection plane of `axis`) that
+// the triangle's plane can reach over the column's closed square. One extra cell each side
+// absorbs float rounding; callers run the exact test on each.
+void columnDepthRange(ivec2 pix, int axis, vec3 a, vec3 b, vec3 c, out int k0, out int k1)
 {
     int depthRes = int(depthOf(vec3(u_res), axis));
     vec3 n = cross(b - a, c - a);
@@ -91,8 +86,21 @@ void voxelizeColumn(ivec2 pix, int axis, vec3 a, vec3 b, vec3 c, float faceSeeds
     }
     wlo = max(wlo, min(depthOf(a, axis), min(depthOf(b, axis), depthOf(c, axis))));
     whi = min(whi, max(depthOf(a, axis), max(depthOf(b, axis), depthOf(c, axis))));
-    int k0 = max(int(ceil(wlo)) - 2, 0);
-    int k1 = min(int(floor(whi)) + 1, depthRes - 1);
+    k0 = max(int(ceil(wlo)) - 2, 0);
+    k1 = min(int(floor(whi)) + 1, depthRes - 1);
+}
+
+#ifdef AO_VOXELIZE_WRITES
+layout(std430, binding = 0) buffer Seeds { uint seeds[]; };      // [o][z][y][x], float bits
+layout(std430, binding = 1) buffer Covered { uint covered[]; };  // [z][y][x], 0 or 1
+
+// Test every cell of column `pix` that the triangle's plane can reach and record coverage
+// and seeds with atomic max. Seeds are non-negative floats, so their bit patterns order like
+// the values and atomicMax on uint is exact.
+void voxelizeColumn(ivec2 pix, int axis, vec3 a, vec3 b, vec3 c, float faceSeeds[8])
+{
+    int k0, k1;
+    columnDepthRange(pix, axis, a, b, c, k0, k1);
     int nCells = u_res.x * u_res.y * u_res.z;
     for (int k = k0; k <= k1; ++k) {
         ivec3 cell = cellFromPlane(pix, k, axis);

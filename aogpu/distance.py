@@ -1,0 +1,272 @@
+"""Stage (GPU): a distance field on the bake's grid, from the same voxelisation.
+
+Passes (``shaders/bake/distance_*.comp``; numpy mirror :mod:`aogpu.reference.distance`):
+
+1. **seed**: every occupied cell (the voxeliser's coverage) records the triangle nearest its
+   centre among those meeting it (two atomic passes over the voxeliser's column pairs);
+2. **propagate**: Danielsson's vector propagation over the 8 octant sweeps, in the occlusion
+   sweep's wavefront layouts (``"rows"`` or ``"planes"``, identical results): each cell keeps
+   the nearest occupied cell among itself and its 3 upstream neighbours' choices;
+3. **resolve**: per cell the nearest of the octants' cells (the occupancy's distance
+   transform) and, of their seed triangles, the nearest to the cell centre;
+4. **refine**: each cell also tries its 6 face neighbours' triangles, and stores the exact
+   distance to the best one, in mesh units;
+5. **sign** (closed meshes): winding numbers along grid rows, negative inside.
+
+Distances are Euclidean in mesh units for any cell shape: the passes work in units of the
+smallest cell edge (``metric`` coordinates) and scale at the end.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Optional
+
+import moderngl
+import numpy as np
+
+from .gl.context import Context
+from .grid import Grid, N_OCTANTS
+from .mesh import Mesh
+from .sweep import _local_size, diagonal_chunks
+from .voxelize import MeshUpload, grid_vertices
+
+_MAX_GROUPS_X = 65535
+_NO_TRIANGLE = 0xFFFFFFFF
+
+
+def metric_weights(grid: Grid) -> np.ndarray:
+    """Per-axis weights (3,) float32 of the squared cell offsets: ``(h / min(h))**2``."""
+    h = np.asarray(grid.cell_size, dtype=np.float64)
+    return ((h / h.min()) ** 2).astype(np.float32)
+
+
+def metric_vertices(grid: Grid, grid_vertices: np.ndarray) -> np.ndarray:
+    """Grid coordinates (V, 3) scaled to units of the smallest cell edge (float32, as uploaded)."""
+    h = np.asarray(grid.cell_size, dtype=np.float64)
+    return (np.asarray(grid_vertices, dtype=np.float64) * (h / h.min())).astype(np.float32)
+
+
+#: Largest grid the packed cell words of the propagation hold: 11 bits for x and y, 10 for z.
+MAX_DISTANCE_RESOLUTION = (2048, 2048, 1024)
+
+
+def unpack_cells(packed: np.ndarray, grid: Grid) -> np.ndarray:
+    """Packed cell words ``x | y << 11 | z << 22`` (-1: none) to flat indices (-1: none), int64."""
+    v = np.asarray(packed).astype(np.int64)
+    nx, ny, _ = grid.resolution
+    flat = ((v >> 22) & 0x3FF) * ny * nx + ((v >> 11) & 0x7FF) * nx + (v & 0x7FF)
+    return np.where(v < 0, -1, flat)
+
+
+def is_closed(mesh: Mesh) -> bool:
+    """True when every edge is shared by exactly two faces that traverse it in opposite
+    directions: a watertight, consistently wound mesh, whose inside is well defined."""
+    f = np.asarray(mesh.faces, dtype=np.int64)
+    if len(f) == 0:
+        return False
+    directed = np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]])
+    n = int(f.max()) + 1
+    keys = directed[:, 0] * n + directed[:, 1]
+    reverse = directed[:, 1] * n + directed[:, 0]
+    if len(np.unique(keys)) != len(keys):  # an edge traversed twice the same way
+        return False
+    return bool(np.all(np.isin(reverse, keys)))
+
+
+@dataclass
+class DistanceUpload:
+    """The mesh laid out for the distance passes: metric triangles and the winding rows."""
+
+    buffers: dict[str, moderngl.Buffer]
+    n_faces: int
+    n_row_pairs: int
+
+    def release(self) -> None:
+        for b in self.buffers.values():
+            b.release()
+
+
+@dataclass
+class DistanceResult:
+    """GPU buffers of one distance bake (read them with :func:`read_distance`)."""
+
+    buffers: dict[str, moderngl.Buffer]
+    signed: bool
+
+    def release(self) -> None:
+        for b in self.buffers.values():
+            b.release()
+
+
+def row_pairs(grid: Grid, verts: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per triangle the grid rows ``(j, k)`` whose centre line its (y, z) box can hold: first
+    row (F, 2) and row counts (F, 2), int64, from float32 grid vertices (V, 3)."""
+    tri = verts.astype(np.float64)[faces]
+    ny, nz = grid.resolution[1], grid.resolution[2]
+    lo = np.maximum(np.ceil(tri[:, :, 1:].min(axis=1) - 0.5).astype(np.int64), 0)
+    hi = np.minimum(np.floor(tri[:, :, 1:].max(axis=1) - 0.5).astype(np.int64), [ny - 1, nz - 1])
+    return lo, np.maximum(hi - lo + 1, 0)
+
+
+def upload_distance(ctx: Context, grid: Grid, mesh: Mesh, signed: bool) -> DistanceUpload:
+    """Upload what the distance passes need beyond the voxeliser's column pairs (O(faces) numpy)."""
+    gl = ctx.gl
+    verts = grid_vertices(grid, mesh)
+    metric = np.zeros((len(mesh.faces), 3, 4), dtype=np.float32)
+    metric[:, :, :3] = metric_vertices(grid, verts)[mesh.faces]
+    buffers = {"metric": gl.buffer(metric.tobytes())}
+    n_pairs = 0
+    if signed:
+        first, count = row_pairs(grid, verts, mesh.faces)
+        per_tri = count[:, 0] * count[:, 1]
+        start = np.zeros(len(per_tri) + 1, dtype=np.int64)
+        np.cumsum(per_tri, out=start[1:])
+        wind = np.zeros((len(mesh.faces), 3, 4), dtype=np.float32)
+        wind[:, :, :3] = verts[mesh.faces]
+        wind[:, 0, 3] = first[:, 0]
+        wind[:, 1, 3] = first[:, 1]
+        wind[:, 2, 3] = count[:, 0]
+        buffers["winding_tris"] = gl.buffer(wind.tobytes())
+        buffers["row_pair_start"] = gl.buffer(start.astype(np.uint32).tobytes())
+        n_pairs = int(start[-1])
+    return DistanceUpload(buffers, len(mesh.faces), n_pairs)
+
+
+def _set_metric(shader: moderngl.ComputeShader, grid: Grid) -> None:
+    h = np.asarray(grid.cell_size, dtype=np.float64)
+    if "u_metric" in shader:
+        shader["u_metric"].value = tuple(float(v) for v in (h / h.min()).astype(np.float32))
+    if "u_metric_weights" in shader:
+        shader["u_metric_weights"].value = tuple(float(v) for v in metric_weights(grid))
+
+
+def _run_pairs(shader: moderngl.ComputeShader, n_pairs: int) -> None:
+    groups = (n_pairs + 63) // 64
+    gx = min(groups, _MAX_GROUPS_X)
+    shader.run(gx, (groups + gx - 1) // gx, 1)
+
+
+def distance(ctx: Context, grid: Grid, columns: MeshUpload, covered: moderngl.Buffer, upload: DistanceUpload,
+             method: str = "rows") -> DistanceResult:
+    """Run the distance passes; ``columns`` is the voxeliser's ``"columns"`` upload of the same
+    mesh and ``covered`` its coverage (cells uint32). ``method`` is the propagation layout,
+    ``"rows"`` or ``"planes"`` (``aogpu.sweep.choose_method``). Returns GPU buffers."""
+    gl = ctx.gl
+    n = grid.n_cells
+    nx, ny, nz = grid.resolution
+    buf: dict[str, moderngl.Buffer] = {}
+    try:
+        buf["seed_distance"] = gl.buffer(np.full(n, 0x7F800000, dtype=np.uint32).tobytes())  # +inf
+        buf["seed_triangle"] = gl.buffer(np.full(n, _NO_TRIANGLE, dtype=np.uint32).tobytes())
+        buf["nearest"] = gl.buffer(reserve=4 * N_OCTANTS * n)
+        buf["nearest_cell"] = gl.buffer(reserve=4 * n)
+        buf["best_triangle"] = gl.buffer(reserve=4 * n)
+        buf["winding"] = gl.buffer(reserve=4 * n)
+        buf["distance"] = gl.buffer(reserve=4 * n)
+        buf["refined_triangle"] = gl.buffer(reserve=4 * n)
+        signed = "winding_tris" in upload.buffers
+        upload.buffers["metric"].bind_to_storage_buffer(8)
+        buf["seed_distance"].bind_to_storage_buffer(4)
+        buf["seed_triangle"].bind_to_storage_buffer(5)
+
+        # 1. seed triangles, over the voxeliser's (triangle, column) pairs
+        if columns.n_pairs:
+            columns.buffers["triangles"].bind_to_storage_buffer(2)
+            columns.buffers["pair_start"].bind_to_storage_buffer(3)
+            for seed_pass in (0, 1):
+                shader = ctx.compute("bake/distance_seed.comp", {"DISTANCE_SEED_PASS": seed_pass})
+                shader["u_res"].value = grid.resolution
+                shader["u_pairs"].value = columns.n_pairs
+                shader["u_triangles"].value = columns.n_faces
+                _set_metric(shader, grid)
+                _run_pairs(shader, columns.n_pairs)
+                gl.memory_barrier()
+
+        # 2. propagation over the 8 octant sweeps
+        covered.bind_to_storage_buffer(0)
+        buf["nearest"].bind_to_storage_buffer(1)
+        if method == "rows":
+            local = _local_size(grid)
+            shader = ctx.compute("bake/distance_sweep_rows.comp", {"SWEEP_LOCAL_SIZE": local})
+        else:
+            shader = ctx.compute("bake/distance_sweep_planes.comp")
+        shader["u_res"].value = grid.resolution
+        _set_metric(shader, grid)
+        if method == "rows":
+            for d0, d1 in diagonal_chunks(grid, local):  # the sweep's loop budget holds
+                shader["u_diagonals"].value = (d0, d1)
+                shader.run(N_OCTANTS, 1, 1)
+                gl.memory_barrier()
+        else:
+            for k in range(nx + ny + nz - 2):
+                shader["u_plane"].value = k
+                shader.run((nx + 7) // 8, (ny + 7) // 8, N_OCTANTS)
+                gl.memory_barrier(gl.SHADER_STORAGE_BARRIER_BIT)
+        gl.memory_barrier()
+
+        # 3. resolve: nearest occupied cell, first triangle estimate
+        groups = ((nx + 3) // 4, (ny + 3) // 4, (nz + 3) // 4)
+        buf["nearest_cell"].bind_to_storage_buffer(6)
+        buf["best_triangle"].bind_to_storage_buffer(7)
+        shader = ctx.compute("bake/distance_resolve.comp")
+        shader["u_res"].value = grid.resolution
+        _set_metric(shader, grid)
+        shader.run(*groups)
+        gl.memory_barrier()
+
+        # 5. sign: winding numbers along rows (before refine, which applies it)
+        buf["winding"].bind_to_storage_buffer(9)
+        if signed:
+            buf["row_counts"] = gl.buffer(reserve=4 * ny * nz * (nx + 1))
+            buf["row_counts"].clear()
+            buf["row_counts"].bind_to_storage_buffer(14)
+            if upload.n_row_pairs:
+                upload.buffers["winding_tris"].bind_to_storage_buffer(12)
+                upload.buffers["row_pair_start"].bind_to_storage_buffer(13)
+                shader = ctx.compute("bake/distance_winding.comp")
+                shader["u_res"].value = grid.resolution
+                shader["u_pairs"].value = upload.n_row_pairs
+                shader["u_triangles"].value = upload.n_faces
+                _run_pairs(shader, upload.n_row_pairs)
+                gl.memory_barrier()
+            shader = ctx.compute("bake/distance_winding_sum.comp")
+            shader["u_res"].value = grid.resolution
+            shader.run((ny * nz + 63) // 64, 1, 1)
+            gl.memory_barrier()
+        else:
+            buf["winding"].clear()
+
+        # 4. refine: the face neighbours' triangles, exact distance, mesh units, sign
+        buf["distance"].bind_to_storage_buffer(10)
+        buf["refined_triangle"].bind_to_storage_buffer(11)
+        shader = ctx.compute("bake/distance_refine.comp")
+        shader["u_res"].value = grid.resolution
+        shader["u_unit"].value = float(np.min(grid.cell_size))
+        shader["u_signed"].value = int(signed)
+        _set_metric(shader, grid)
+        shader.run(*groups)
+        gl.memory_barrier()
+    except BaseException:
+        for b in buf.values():
+            b.release()
+        raise
+    return DistanceResult(buf, signed)
+
+
+def read_distance(grid: Grid, result: DistanceResult, everything: bool = False) -> dict[str, np.ndarray]:
+    """The field (nz, ny, nx) float32 in mesh units as ``{"distance": ...}``; with
+    ``everything`` also the intermediate buffers (``nearest`` (8, nz, ny, nx) int32, ...)."""
+    def read(name: str, dtype: type, shape: tuple[int, ...]) -> np.ndarray:
+        return np.frombuffer(result.buffers[name].read(), dtype=dtype).reshape(shape).copy()
+
+    out = {"distance": read("distance", np.float32, grid.shape)}
+    if everything:
+        out["nearest"] = unpack_cells(read("nearest", np.int32, (N_OCTANTS,) + grid.shape), grid)
+        out["nearest_cell"] = unpack_cells(read("nearest_cell", np.int32, grid.shape), grid)
+        out["seed_triangle"] = read("seed_triangle", np.uint32, grid.shape)
+        out["seed_distance"] = read("seed_distance", np.float32, grid.shape)
+        out["best_triangle"] = read("best_triangle", np.uint32, grid.shape)
+        out["refined_triangle"] = read("refined_triangle", np.uint32, grid.shape)
+        out["winding"] = read("winding", np.int32, grid.shape)
+    return out

@@ -1,0 +1,58 @@
+// Shared by the distance-field passes (aogpu/distance.py; numpy mirror aogpu/reference/
+// distance.py). Distances are measured in "metric" units: grid coordinates scaled per axis
+// by cell_size / min(cell_size), so one unit is the smallest cell edge and the field is
+// Euclidean in the mesh's own units even for non-cubic cells.
+#ifndef AOGPU_DISTANCE_COMMON_GLSL
+#define AOGPU_DISTANCE_COMMON_GLSL
+
+uniform vec3 u_metric;  // cell_size / min(cell_size), per axis
+
+// Squared metric length of an integer cell offset, (w.x dx dx + w.y dy dy) + w.z dz dz with
+// w = u_metric^2 given as u_metric_weights. `precise` forbids fused multiply-adds, so the
+// float32 result is the one numpy computes and ties between candidates break alike.
+uniform vec3 u_metric_weights;
+float offsetCost(ivec3 d)
+{
+    precise vec3 f = vec3(d);
+    precise float c = u_metric_weights.x * f.x * f.x + u_metric_weights.y * f.y * f.y;
+    precise float r = c + u_metric_weights.z * f.z * f.z;
+    return r;
+}
+
+// A cell packed into one word, x | y << 11 | z << 22 (aogpu.distance.pack_cells): shifts
+// instead of the divisions a flat index needs, which llvmpipe runs lane by lane. -1 (all
+// bits set) is "none"; it would be cell (2047, 2047, 1023), beyond any grid this allows.
+int packCell(ivec3 c) { return c.x | (c.y << 11) | (c.z << 22); }
+ivec3 unpackCell(int v) { return ivec3(v & 0x7FF, (v >> 11) & 0x7FF, (v >> 22) & 0x3FF); }
+
+int indexOfCell(ivec3 c, ivec3 res)
+{
+    return (c.z * res.y + c.y) * res.x + c.x;
+}
+
+float segmentDistance2(vec3 p, vec3 u, vec3 v)
+{
+    vec3 e = v - u;
+    float ee = dot(e, e);
+    float t = ee > 0.0 ? clamp(dot(p - u, e) / ee, 0.0, 1.0) : 0.0;
+    vec3 d = p - (u + t * e);
+    return dot(d, d);
+}
+
+// Exact distance from p to triangle (a, b, c): inside the prism over the triangle the plane
+// distance, else the nearest edge (also for a triangle of zero area).
+float pointTriangleDistance(vec3 p, vec3 a, vec3 b, vec3 c)
+{
+    vec3 n = cross(b - a, c - a);
+    float nn = dot(n, n);
+    if (nn > 0.0 && dot(cross(b - a, p - a), n) >= 0.0 && dot(cross(c - b, p - b), n) >= 0.0
+        && dot(cross(a - c, p - c), n) >= 0.0)
+        return abs(dot(p - a, n)) / sqrt(nn);
+    float d = min(segmentDistance2(p, a, b), min(segmentDistance2(p, b, c), segmentDistance2(p, c, a)));
+    return sqrt(d);
+}
+
+// Triangles in metric units: three vec4 corners (w unused) per triangle.
+struct MetricTriangle { vec4 a; vec4 b; vec4 c; };
+
+#endif

@@ -1,0 +1,51 @@
+#version 430
+// Distance field, resolve: per cell, the nearest of the 8 octants' nearest occupied cells
+// (the Euclidean distance transform of the occupancy), and of their seed triangles the one
+// nearest the cell centre (the first estimate of the distance to the surface).
+#include "bake/distance_common.glsl"
+
+layout(local_size_x = 4, local_size_y = 4, local_size_z = 4) in;
+
+layout(std430, binding = 1) readonly buffer Nearest { int nearest[]; };        // [o][z][y][x], packed
+layout(std430, binding = 5) readonly buffer SeedTriangle { uint seedTriangle[]; };
+layout(std430, binding = 6) writeonly buffer NearestCell { int nearestCell[]; };
+layout(std430, binding = 7) writeonly buffer BestTriangle { uint bestTriangle[]; };
+layout(std430, binding = 8) readonly buffer MetricTriangles { MetricTriangle metricTris[]; };
+
+uniform ivec3 u_res;
+
+void main()
+{
+    ivec3 p = ivec3(gl_GlobalInvocationID);
+    if (any(greaterThanEqual(p, u_res)))
+        return;
+    int nCells = u_res.x * u_res.y * u_res.z;
+    int self = indexOfCell(p, u_res);
+    vec3 centre = (vec3(p) + 0.5) * u_metric;
+    int best = -1;
+    float bestCost = 1.0 / 0.0;
+    uint bestTri = 0xFFFFFFFFu;
+    float bestDistance = 1.0 / 0.0;
+    for (int o = 0; o < 8; ++o) {
+        int q = nearest[o * nCells + self];
+        if (q < 0)
+            continue;
+        ivec3 qc = unpackCell(q);
+        float cost = offsetCost(qc - p);
+        if (cost < bestCost) {
+            best = q;
+            bestCost = cost;
+        }
+        uint t = seedTriangle[indexOfCell(qc, u_res)];
+        if (t == 0xFFFFFFFFu || t == bestTri)
+            continue;  // none (cannot happen: the seed pass meets the covered cells), or tried
+        MetricTriangle m = metricTris[t];
+        float d = pointTriangleDistance(centre, m.a.xyz, m.b.xyz, m.c.xyz);
+        if (d < bestDistance) {
+            bestDistance = d;
+            bestTri = t;
+        }
+    }
+    nearestCell[self] = best;  // packed
+    bestTriangle[self] = bestTri;
+}

@@ -1,0 +1,39 @@
+// Shared by the distance propagation layouts (distance_sweep_rows.comp, _planes.comp):
+// Danielsson's vector propagation in the occlusion sweep's wavefront order. In octant o's
+// flipped frame every cell takes, among itself (if occupied) and its 3 upstream neighbours
+// (one step against s_o on each axis, as in the occlusion sweep), the candidate nearest
+// occupied cell nearest to its own centre; candidates are tried in a fixed order and only a
+// strictly smaller cost wins, as in aogpu/reference/distance.py, so the two agree exactly.
+#include "lib/conventions.glsl"
+#include "bake/distance_common.glsl"
+
+layout(std430, binding = 0) readonly buffer Covered { uint covered[]; };  // [z][y][x]
+layout(std430, binding = 1) coherent buffer Nearest { int nearest[]; };   // [o][z][y][x], packCell or -1
+
+uniform ivec3 u_res;  // (nx, ny, nz)
+
+int unflip(int f, int s, int n) { return s > 0 ? f : n - 1 - f; }
+
+// One upstream candidate: the neighbour one step `st` (flipped frame) against the sweep.
+#define DISTANCE_TRY(st)                                                              \
+    if (all(greaterThanEqual(f, st))) {                                              \
+        int cand = nearest[base + indexOfCell(p - (st) * s, u_res)];                  \
+        if (cand >= 0) {                                                              \
+            float cost = offsetCost(unpackCell(cand) - p);                            \
+            if (cost < bestCost) { best = cand; bestCost = cost; }                    \
+        }                                                                             \
+    }
+
+// Propagate cell p (grid frame) of octant o, f its flipped coordinates, s the octant sign.
+// Candidates in the order of aogpu.reference.distance.UPSTREAM: x, y, z.
+void propagateCell(int o, ivec3 s, ivec3 p, ivec3 f)
+{
+    int base = o * u_res.x * u_res.y * u_res.z;
+    int self = indexOfCell(p, u_res);
+    int best = covered[self] != 0u ? packCell(p) : -1;
+    float bestCost = best >= 0 ? 0.0 : 1.0 / 0.0;
+    DISTANCE_TRY(ivec3(1, 0, 0))
+    DISTANCE_TRY(ivec3(0, 1, 0))
+    DISTANCE_TRY(ivec3(0, 0, 1))
+    nearest[base + self] = best;
+}
