@@ -1,44 +1,29 @@
 """The ``aogpu`` command: bake, export, info, demo, render, bench.
 
 Every failure prints one line on stderr and exits with code 2; outputs are written to a
-temporary file and renamed, so a failure never leaves a partial file.
+temporary file and renamed, so a failure never leaves a partial file. Ctrl-C and SIGTERM
+take the same path (temporaries removed, GL contexts released), print ``aogpu: interrupted``
+and exit with 130 and 143 (:mod:`aogpu.interrupt`).
 """
 
 from __future__ import annotations
 
 import argparse
 import sys
+from contextlib import contextmanager
 from pathlib import Path
-from typing import Optional, Sequence
+from typing import Iterator, Optional, Sequence
 
 import numpy as np
 
 from .errors import AogpuError, GridError, OutputError
+from .interrupt import exit_code, handle_signals, stderr_line, test_pause
+from .options import BakeOptions
 
 
 class _OneLineParser(argparse.ArgumentParser):
     def error(self, message: str) -> None:  # argparse prints usage over several lines
         self.exit(2, f"aogpu: error: {message} (see aogpu --help)\n")
-
-
-def _resolution(text: str):
-    from .grid import CellSize, Longest
-
-    kind, sep, value = text.partition(":")
-    try:
-        if sep and kind == "longest":
-            return Longest(int(value))
-        if sep and kind == "cell":
-            return CellSize(float(value))
-        values = [int(p) for p in text.split(",")]
-    except ValueError:
-        values = []
-    if len(values) == 1:
-        return values[0]
-    if len(values) == 3:
-        return tuple(values)
-    raise argparse.ArgumentTypeError(
-        f"resolution must be N, NX,NY,NZ, longest:N or cell:SIZE, got {text!r}")
 
 
 def _image_size(text: str) -> tuple[int, int]:
@@ -73,13 +58,15 @@ def _save_png(image, path: Path) -> None:
 def cmd_bake(args: argparse.Namespace) -> int:
     from .bake import bake
     from .gl.context import Context
+    from .mesh import load_mesh
 
     if args.out is not None:
         _check_volume_output(Path(args.out), args.encoding)
     ctx = Context(args.backend)
-    volume = bake(args.mesh, args.resolution, eps=args.eps, two_sided=args.two_sided,
-                  combine=args.combine, exclude_self=not args.keep_self, context=ctx,
-                  memory_budget=args.memory_budget)
+    test_pause("load")
+    mesh = load_mesh(args.mesh)
+    test_pause("bake")
+    volume = bake(mesh, BakeOptions.from_args(args), context=ctx)
     nx, ny, nz = volume.resolution
     dropped = volume.settings["dropped_faces"]
     line = (f"{Path(args.mesh).name}: {volume.settings['faces']} faces"
@@ -168,7 +155,7 @@ def cmd_demo(args: argparse.Namespace) -> int:
             raise OutputError(f"output {path} must end in .png")
     ctx = Context(args.backend)
     model = load_mesh(demo_model())
-    volume = bake(model, args.resolution, context=ctx)
+    volume = bake(model, BakeOptions.from_args(args), context=ctx)
     up, seconds = _write_figure(model, volume, ctx, args, out)
     if args.slices:
         _save_png(slice_montage(volume, axis="y"), Path(args.slices))
@@ -198,7 +185,7 @@ def cmd_render(args: argparse.Namespace) -> int:
                             f"{volume.bounds.tolist()}); bake it from this mesh")
         baked = f"volume {Path(args.volume).name}"
     else:
-        volume = bake(mesh, args.resolution, two_sided=args.two_sided, context=ctx)
+        volume = bake(mesh, BakeOptions.from_args(args), context=ctx)
         baked = f"bake {volume.timings['total'] * 1e3:.1f} ms"
     up, seconds = _write_figure(mesh, volume, ctx, args, out)
     nx, ny, nz = volume.resolution
@@ -328,18 +315,9 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("bake", help="bake a mesh into a volume")
     p.add_argument("mesh", help="mesh file (OBJ, PLY, STL, OFF, GLB/glTF)")
-    p.add_argument("-r", "--resolution", type=_resolution, default=32, help="N (cube), NX,NY,NZ, longest:N or cell:SIZE (cubic cells; default 32)")
-    p.add_argument("--eps", type=float, default=0.5, help="bounds growth parameter (default 0.5)")
-    p.add_argument("--two-sided", action="store_true", help="seed back faces too")
-    p.add_argument("--combine", default="scaled", help="sweep combine function (scaled, willmott, average, "
-                   "max, blend; default scaled)")
-    p.add_argument("--keep-self", action="store_true",
-                   help="keep each cell's own seed in what it sees (Willmott's published sweep: "
-                   "--combine willmott --keep-self)")
+    BakeOptions.add_arguments(p)
     p.add_argument("-o", "--out", default=None, help="write the volume to OUT.npz, .ktx2, .exr or .raw (+ .json)")
     p.add_argument("--encoding", choices=ENCODING_CHOICES, default=None, help=ENCODING_HELP)
-    p.add_argument("--memory-budget", default=None,
-                   help="refuse bakes needing more memory, e.g. 2G (default $AOGPU_MEMORY_BUDGET, else 4G)")
     p.set_defaults(func=cmd_bake)
 
     p = sub.add_parser("export", help="convert a volume file to another format")
@@ -352,7 +330,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_info)
 
     p = sub.add_parser("demo", help="bake the built-in model and write its figure (see render)")
-    p.add_argument("-r", "--resolution", type=_resolution, default=32)
+    BakeOptions.add_arguments(p, ("resolution",))
     p.add_argument("-o", "--out", default="aogpu-demo.png", help="output PNG (default aogpu-demo.png)")
     p.add_argument("--slices", default=None, metavar="PNG", help="also write a montage of the volume's slices")
     _add_view_options(p)
@@ -395,8 +373,7 @@ def build_parser() -> argparse.ArgumentParser:
                                       "term, scene without and with AO")
     p.add_argument("mesh", help="mesh file (OBJ, PLY, STL, OFF, GLB/glTF)")
     p.add_argument("-o", "--out", required=True, help="output PNG")
-    p.add_argument("-r", "--resolution", type=_resolution, default=32, help="N or NX,NY,NZ (default 32)")
-    p.add_argument("--two-sided", action="store_true", help="bake with back faces seeded too")
+    BakeOptions.add_arguments(p, ("resolution", "two_sided", "combine", "exclude_self"))
     p.add_argument("--volume", default=None, metavar="NPZ", help="use a volume saved by aogpu bake instead of baking")
     _add_view_options(p)
     p.set_defaults(func=cmd_render)
@@ -430,7 +407,7 @@ def _add_view_command(sub) -> None:
     p.set_defaults(func=cmd_view)
 
 
-def main(argv: Optional[Sequence[str]] = None) -> int:
+def _run(argv: Optional[Sequence[str]] = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     if len(argv) >= 2 and argv[0] == "bench" and argv[1] in ("render", "viewer"):
         return _forward_bench(argv[1], argv[2:])
@@ -445,6 +422,39 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         message = " ".join(str(exc).split())
         print(f"aogpu: error: {message}", file=sys.stderr)
         return 2
+
+
+def main(argv: Optional[Sequence[str]] = None) -> int:
+    """Run one command; returns its exit code: 0, 2 on an error, 130 / 143 when SIGINT /
+    SIGTERM stopped it (one line on stderr either way)."""
+    try:
+        with handle_signals():
+            try:
+                with _releasing_contexts():
+                    return _run(argv)
+            except KeyboardInterrupt as exc:  # the cleanup has run; a second signal is ignored
+                return _interrupted(exc)
+    except KeyboardInterrupt as exc:  # came while the handlers were being swapped
+        return _interrupted(exc)
+
+
+def _interrupted(exc: KeyboardInterrupt) -> int:
+    print(stderr_line(exc), file=sys.stderr)
+    return exit_code(exc)
+
+
+@contextmanager
+def _releasing_contexts() -> Iterator[None]:
+    """Release the GL contexts the command made, however it ends (an interruption included)."""
+    from .gl.context import owned_contexts
+
+    before = set(owned_contexts())
+    try:
+        yield
+    finally:
+        for ctx in owned_contexts():
+            if ctx not in before:
+                ctx.release()
 
 
 if __name__ == "__main__":  # pragma: no cover
