@@ -12,6 +12,7 @@ from .encode import encode, read_volume
 from .gl.context import Context, default_context
 from .grid import N_OCTANTS, Grid, Resolution
 from .cache import BakeCache
+from .distance import MAX_DISTANCE_RESOLUTION, distance, is_closed, read_distance, upload_distance
 from .errors import GPUError, GridError
 from .memory import estimate_memory, format_bytes, resolve_budget
 from .mesh import Mesh, MeshSource, load_mesh
@@ -23,6 +24,8 @@ from .voxelize import occupied_box, upload, voxelize
 from .volume import AOVolume
 
 STAGES = ("upload", "voxelize", "sweep", "encode", "readback")
+#: Timed with ``distance=True``: the distance passes (aogpu.distance), between sweep and encode.
+DISTANCE_STAGE = "distance"
 
 
 def check_device(options: BakeOptions, grid: Grid, ctx: Context, *, n_vertices: int = 0,
@@ -35,7 +38,14 @@ def check_device(options: BakeOptions, grid: Grid, ctx: Context, *, n_vertices: 
             f"resolution {grid.resolution} exceeds this device's largest 3D texture ({limit}); "
             "use a smaller resolution"
         )
-    need = estimate_memory(grid.resolution, n_vertices, n_faces, keep_octants)
+    if options.distance:
+        limit3 = MAX_DISTANCE_RESOLUTION
+        if any(n > m for n, m in zip(grid.resolution, limit3)):
+            raise GridError(
+                f"a distance field at {grid.resolution[0]}x{grid.resolution[1]}x{grid.resolution[2]} is above "
+                f"the largest the distance stage holds ({limit3[0]}x{limit3[1]}x{limit3[2]}); lower the resolution"
+            )
+    need = estimate_memory(grid.resolution, n_vertices, n_faces, keep_octants, options.distance)
     budget = resolve_budget(memory_budget)
     if need.total > budget:
         raise GridError(
@@ -111,20 +121,37 @@ def bake(mesh: MeshSource, options: Union[BakeOptions, Resolution, None] = None,
             return hit
     methods = (voxelize_stage.choose_method(ctx, opts.voxelize_method), sweep_stage.choose_method(ctx, opts.sweep_method))
     timings: dict[str, float] = {}
-    data, octants = _run_stages(ctx, grid, m, methods, opts, timings)
-    timings["total"] = sum(timings[s] for s in STAGES)
+    closed = is_closed(m) if opts.distance else False
+    data, octants, field = _run_stages(ctx, grid, m, methods, opts, timings, closed)
+    timings["total"] = sum(timings[s] for s in STAGES + (DISTANCE_STAGE,) if s in timings)
     settings = opts.metadata(m, method="gpu-sweep")
     settings["gl_renderer"] = ctx.renderer
     settings["voxelize_method"], settings["sweep_method"] = methods
+    if field is not None:
+        settings["distance"] = distance_settings(grid, closed)
     volume = AOVolume(data=data, bounds=grid.bounds.copy(), settings=settings, octants=octants,
-                      timings=timings)
+                      timings=timings, distance=field)
     if cache is not None:
         cache.put(key, volume)
     return volume
 
 
+def distance_settings(grid: Grid, closed: bool) -> dict[str, Any]:
+    """What a volume's metadata says about its distance field (units and sign)."""
+    return {
+        "units": "mesh",
+        "signed": bool(closed),
+        "sign": "negative inside (winding number along grid rows)" if closed else
+                "unsigned: the mesh is not closed, so it has no inside",
+        "sample": "cell centres",
+        "cell": float(np.min(grid.cell_size)),
+        "method": "danielsson-propagation+triangle-refine",
+    }
+
+
 def _run_stages(ctx: Context, grid: Grid, m: Mesh, methods: tuple[str, str], opts: BakeOptions,
-                timings: dict) -> tuple[np.ndarray, Optional[np.ndarray]]:
+                timings: dict, closed: bool = False
+                ) -> tuple[np.ndarray, Optional[np.ndarray], Optional[np.ndarray]]:
     resources = []
     try:
         with _stage(ctx, timings, "upload"):
@@ -138,13 +165,25 @@ def _run_stages(ctx: Context, grid: Grid, m: Mesh, methods: tuple[str, str], opt
             swept = sweep(ctx, grid, coverage.seeds, opts.combine, occupied=box, method=methods[1],
                           exclude_self=opts.exclude_self)
             resources.append(swept)
+        result = None
+        if opts.distance:
+            with _stage(ctx, timings, DISTANCE_STAGE):
+                # The seed pass walks the voxeliser's (triangle, column) pairs.
+                columns = mesh_gpu if mesh_gpu.method == "columns" else upload(ctx, grid, m, "columns")
+                if columns is not mesh_gpu:
+                    resources.append(columns)
+                extra = upload_distance(ctx, grid, m, closed)
+                resources.append(extra)
+                result = distance(ctx, grid, columns, coverage.covered, extra, methods[1])
+                resources.append(result)
         with _stage(ctx, timings, "encode"):
             texture = encode(ctx, grid, swept)
             resources.append(texture)
         with _stage(ctx, timings, "readback"):
             data = read_volume(grid, texture)
             octants = read_swept(grid, swept) if opts.keep_octants else None
+            field = read_distance(grid, result)["distance"] if result is not None else None
     finally:
         for r in resources:
             r.release()
-    return data, octants
+    return data, octants, field

@@ -6,6 +6,8 @@ Every function here follows its GLSL namesake line by line (same branches, same 
 
 from __future__ import annotations
 
+from typing import Optional
+
 import numpy as np
 
 #: The form factors ``AO_FORM_FACTOR`` selects in GLSL, by name; the index is the GLSL value
@@ -214,3 +216,24 @@ def volume_occlusion_world(data: np.ndarray, world_to_volume: np.ndarray, points
     uvw = points @ m[:3, :3].T + m[:3, 3]
     return volume_occlusion_local(data, uvw, object_normals(m, normals), form_factor,
                                   border_fade_texels, normal_offset_texels)
+
+
+def volume_distance(field: np.ndarray, bounds: np.ndarray, points: np.ndarray,
+                    world_to_volume: Optional[np.ndarray] = None,
+                    mesh_to_world: "float | np.ndarray" = 1.0) -> np.ndarray:
+    """``aoVolumeDistanceScaled`` (``shaders/lib/ao_distance.glsl``): distance (N,) in world
+    units at world ``points`` (N, 3) from ``field`` (nz, ny, nx) in mesh units.
+
+    ``world_to_volume`` (4, 4) is the shader's matrix (None: the mesh's own, from ``bounds``);
+    ``mesh_to_world`` the model's uniform scale (scalar or (N,)). Outside the box:
+    ``max(b, d - b)``, ``b`` the world distance to the box, ``d`` the field at the nearest
+    box point (a lower bound on the true distance when the mesh lies inside the box).
+    """
+    m = uvw_matrix(bounds) if world_to_volume is None else np.asarray(world_to_volume, dtype=np.float64)
+    p = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    uvw = p @ m[:3, :3].T + m[:3, 3]
+    inside = np.clip(uvw, 0.0, 1.0)
+    d = sample_trilinear(np.asarray(field, dtype=np.float64)[..., None], inside)[:, 0] * mesh_to_world
+    row_length = np.linalg.norm(m[:3, :3], axis=1)
+    b = np.linalg.norm((uvw - inside) / row_length, axis=1)
+    return np.where(b > 0.0, np.maximum(b, d - b), d)

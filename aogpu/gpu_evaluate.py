@@ -116,3 +116,21 @@ def object_normals_gpu(ctx: Context, world_to_volume: np.ndarray, normals: np.nd
     out = _run(ctx, 3, np.zeros((len(n), 3), np.float32), n, world_to_volume=world_to_volume,
                channels=4)
     return out[:, :3]
+
+
+def volume_distance_gpu(ctx: Context, field: np.ndarray, world_to_volume: np.ndarray, points: np.ndarray,
+                        mesh_to_world: "float | np.ndarray" = 1.0) -> np.ndarray:
+    """GLSL ``aoVolumeDistanceScaled`` on an R32F texture made from ``field`` (nz, ny, nx)."""
+    f = np.ascontiguousarray(field, np.float32)
+    nz, ny, nx = f.shape
+    ctx.make_current()
+    tex = ctx.gl.texture3d((nx, ny, nz), 1, f.tobytes(), dtype="f4")
+    tex.filter = (moderngl.LINEAR, moderngl.LINEAR)
+    tex.repeat_x = tex.repeat_y = tex.repeat_z = False
+    try:
+        p = np.asarray(points, np.float32).reshape(-1, 3)
+        first = np.concatenate([p, np.broadcast_to(np.float32(mesh_to_world), (len(p),))[:, None]], axis=1)
+        return _run(ctx, 5, first.astype(np.float32), np.zeros((len(p), 3), np.float32), tex,
+                    world_to_volume=world_to_volume)
+    finally:
+        tex.release()

@@ -21,6 +21,12 @@ HOST_BYTES_PER_CELL = 2 * 16
 #: Extra host bytes per cell with ``keep_octants`` (the swept buffer's bytes and their copy).
 HOST_OCTANT_BYTES_PER_CELL = 2 * 4 * N_OCTANTS
 
+#: Extra GPU bytes per cell with ``distance``: the propagation's 8 packed cells, seed distance
+#: and triangle, nearest cell, best and refined triangle, winding, its row counts, the field.
+DEVICE_DISTANCE_BYTES_PER_CELL = 4 * N_OCTANTS + 4 * 9
+#: Extra host bytes per cell with ``distance``: the field's bytes and their copy.
+HOST_DISTANCE_BYTES_PER_CELL = 2 * 4
+
 _UNITS = {"": 1, "K": 1 << 10, "M": 1 << 20, "G": 1 << 30, "T": 1 << 40}
 
 
@@ -38,13 +44,18 @@ class MemoryEstimate:
 
 
 def estimate_memory(resolution: Resolution, n_vertices: int = 0, n_faces: int = 0,
-                    keep_octants: bool = False) -> MemoryEstimate:
+                    keep_octants: bool = False, distance: bool = False) -> MemoryEstimate:
     """Bytes a bake of this size needs at its peak, from the buffers the stages allocate."""
     nx, ny, nz = parse_resolution(resolution)
     cells = nx * ny * nz
     mesh = 12 * int(n_vertices) + 4 * 3 * int(n_faces) + 12 * int(n_faces)  # vbo, ibo, normals
     host = HOST_BYTES_PER_CELL * cells + (HOST_OCTANT_BYTES_PER_CELL * cells if keep_octants else 0)
-    return MemoryEstimate(device=DEVICE_BYTES_PER_CELL * cells + mesh, host=host,
+    device = DEVICE_BYTES_PER_CELL * cells + mesh
+    if distance:
+        # metric triangles, the columns layout and winding rows: a few vec4 per face
+        device += DEVICE_DISTANCE_BYTES_PER_CELL * cells + 4 * 24 * int(n_faces)
+        host += HOST_DISTANCE_BYTES_PER_CELL * cells
+    return MemoryEstimate(device=device, host=host,
                           largest_buffer=4 * N_OCTANTS * cells)
 
 

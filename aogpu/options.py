@@ -70,6 +70,9 @@ class BakeOptions:
                                  "leave each cell's own seed out of what it sees (CLI: --keep-self turns it off)",
                                  flag="--keep-self")
     keep_octants: bool = _option(False, "output", "also return the 8 swept values per cell (AOVolume.octants)")
+    distance: bool = _option(False, "output",
+                             "also bake a distance field on the same grid (AOVolume.distance, mesh units, "
+                             "negative inside closed meshes)", flag="--distance-field")
     voxelize_method: Optional[str] = _option(
         None, "speed", f"voxeliser layout: {', '.join(VOXELIZE_METHODS)} (default: per device, or $AOGPU_VOXELIZE)",
         flag="--voxelize-method")
@@ -99,7 +102,7 @@ class BakeOptions:
             object.__setattr__(self, "bounds", tuple(tuple(float(v) for v in row) for row in b))
         else:
             grown_bounds(np.zeros(3), np.ones(3), self.eps)  # validates eps with the grid's message
-        for name in ("two_sided", "exclude_self", "keep_octants", "skip_empty"):
+        for name in ("two_sided", "exclude_self", "keep_octants", "distance", "skip_empty"):
             value = getattr(self, name)
             if not isinstance(value, (bool, np.bool_)):
                 raise GridError(f"{name} must be True or False, not {value!r}")
@@ -165,6 +168,8 @@ class BakeOptions:
             "exclude_self": self.exclude_self,
             "octants": self.keep_octants,
         }
+        if self.distance:  # only when asked, so every key from before stays valid
+            payload["distance"] = True
         return hashlib.sha256(json.dumps(payload, sort_keys=True).encode()).hexdigest()
 
     def metadata(self, mesh, method: str) -> dict[str, Any]:

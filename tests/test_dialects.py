@@ -1,7 +1,8 @@
 """The engine-facing GLSL library compiles unchanged as GLSL 3.30 core, 4.10, 4.50 and ES 3.00.
 
 Each dialect has a wrapper (``shaders/tools/dialect_*.frag``) that states its ``#version``
-(and, for ES, precision) and includes ``lib/ao_volume.glsl`` as an engine would. Desktop
+(and, for ES, precision) and includes ``lib/ao_volume.glsl`` and ``lib/ao_distance.glsl`` as
+an engine would. Desktop
 dialects compile, link and run on the real GL context and must match the numpy mirror; ES
 3.00 is compiled by glslang (Debian ``glslang-tools``), a real ES front end, and, where the
 driver has ARB_ES3_compatibility (Mesa does), also run on the GL context. The WebGL2 sample's
@@ -73,7 +74,8 @@ def expected(dsa, normals, uvw, volume):
     bounds = np.array([[0.0, 0, 0], [1, 1, 1]])
     local = evaluate.volume_occlusion(volume, bounds, uvw, normals)
     cap = evaluate.cap_form_factor(np.clip(normals[:, 0], -1, 1), np.clip(normals[:, 1], -1, 1))
-    return directed, local, cap
+    dist = evaluate.volume_distance(volume[..., 0], bounds, uvw, np.eye(4), 1.0 + np.abs(normals[:, 2]))
+    return directed, local, cap, dist
 
 
 @pytest.mark.parametrize("dialect", DESKTOP)
@@ -81,11 +83,12 @@ def test_desktop_dialect_compiles_and_matches_numpy(ctx, rng, dialect):
     dsa, normals, uvw = probe_inputs(rng)
     volume = np.concatenate([probe_inputs(rng, 4 * 5 * 6)[0]]).reshape(4, 5, 6, 4)
     out = run_probe(ctx, dialect, dsa, normals, uvw, volume)
-    directed, local, cap = expected(dsa, normals, uvw, volume)
+    directed, local, cap, dist = expected(dsa, normals, uvw, volume)
     # The same 1e-5 the compute-shader test holds the library to (float32 on the GPU).
     np.testing.assert_allclose(out[:, 0], directed, atol=1e-5)
     np.testing.assert_allclose(out[:, 1], local, atol=1e-5)
     np.testing.assert_allclose(out[:, 2], cap, atol=1e-5)
+    np.testing.assert_allclose(out[:, 3], dist, atol=1e-5)  # lib/ao_distance.glsl
 
 
 def test_es300_runs_on_the_gl_context_where_supported(ctx, rng):
@@ -94,9 +97,10 @@ def test_es300_runs_on_the_gl_context_where_supported(ctx, rng):
     dsa, normals, uvw = probe_inputs(rng)
     volume = probe_inputs(rng, 3 * 3 * 3)[0].reshape(3, 3, 3, 4)
     out = run_probe(ctx, "es300", dsa, normals, uvw, volume)
-    directed, local, cap = expected(dsa, normals, uvw, volume)
+    directed, local, cap, dist = expected(dsa, normals, uvw, volume)
     np.testing.assert_allclose(out[:, 0], directed, atol=1e-5)
     np.testing.assert_allclose(out[:, 1], local, atol=1e-5)
+    np.testing.assert_allclose(out[:, 3], dist, atol=1e-5)
 
 
 ES_SOURCES = [("tools/dialect_es300.vert", "vert"), ("tools/dialect_es300.frag", "frag"),
@@ -114,6 +118,8 @@ def test_es300_compiles_with_glslang(tmp_path, name, stage):
     assert source.lstrip().startswith("#version 300 es")
     if stage == "frag":
         assert "AOGPU_AO_VOLUME_GLSL" in source  # the library really is in there
+        if name.startswith("tools/"):
+            assert "AOGPU_AO_DISTANCE_GLSL" in source
     path = tmp_path / f"shader.{stage}"
     path.write_text(source)
     r = subprocess.run([GLSLANG, "-S", stage, str(path)], capture_output=True, text=True, timeout=60)

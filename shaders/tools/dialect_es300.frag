@@ -6,4 +6,5 @@ precision highp int;
 precision highp sampler2D;
 precision highp sampler3D;
 #include "lib/ao_volume.glsl"
+#include "lib/ao_distance.glsl"
 #include "tools/dialect_probe.glsl"

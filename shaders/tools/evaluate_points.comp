@@ -6,7 +6,9 @@
 //   EVAL_MODE 2: aoVolumeOcclusion(u_volume, u_worldToVolume, position[i].xyz, normal[i])
 //   EVAL_MODE 3: aoObjectNormal(u_worldToVolume, normal[i]), written as xyz of a vec4
 //   EVAL_MODE 4: aoCapFormFactor(a.x, a.y)
+//   EVAL_MODE 5: aoVolumeDistanceScaled(u_volume, u_worldToVolume, position[i].xyz, position[i].w)
 #include "lib/ao_volume.glsl"
+#include "lib/ao_distance.glsl"
 
 #ifndef EVAL_MODE
 #define EVAL_MODE 0
@@ -38,6 +40,8 @@ void main()
     outputs[i] = aoVolumeOcclusion(u_volume, u_worldToVolume, a.xyz, n);
 #elif EVAL_MODE == 3
     outputs[i] = vec4(aoObjectNormal(u_worldToVolume, n), 0.0);
+#elif EVAL_MODE == 5
+    outputs[i] = aoVolumeDistanceScaled(u_volume, u_worldToVolume, a.xyz, a.w);
 #else
     outputs[i] = aoCapFormFactor(a.x, a.y);
 #endif

@@ -1,0 +1,179 @@
+"""The distance-field stage (aogpu/distance.py) against its numpy reference and brute force."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import trimesh
+
+from aogpu import distance as ds
+from aogpu import evaluate
+from aogpu.grid import Grid
+from aogpu.gpu_evaluate import volume_distance_gpu
+from aogpu.mesh import load_mesh
+from aogpu.options import BakeOptions
+from aogpu.reference import distance as rd
+from aogpu.voxelize import grid_vertices, read_covered, upload, voxelize
+
+
+def icosphere(radius=1.0, subdivisions=2, center=(0.0, 0.0, 0.0)):
+    m = trimesh.creation.icosphere(subdivisions=subdivisions, radius=radius)
+    return load_mesh((m.vertices + np.asarray(center), m.faces))
+
+
+def open_bowl():
+    m = trimesh.creation.icosphere(subdivisions=2)
+    keep = m.triangles_center[:, 2] < 0.3  # cut the cap off: an open mesh
+    return load_mesh((m.vertices, m.faces[keep]))
+
+
+def run_gpu(ctx, mesh, grid, method="rows"):
+    cols = upload(ctx, grid, mesh, "columns")
+    cov = voxelize(ctx, grid, cols)
+    extra = ds.upload_distance(ctx, grid, mesh, ds.is_closed(mesh))
+    result = ds.distance(ctx, grid, cols, cov.covered, extra, method)
+    try:
+        out = ds.read_distance(grid, result, everything=True)
+        out["covered"] = read_covered(grid, cov)
+        return out
+    finally:
+        for r in (result, extra, cov, cols):
+            r.release()
+
+
+def brute_surface_distance(mesh, points):
+    tri = mesh.triangles
+    out = np.full(len(points), np.inf)
+    for i in range(len(tri)):
+        d = rd.point_triangle_distance(points, np.broadcast_to(tri[i], (len(points), 3, 3)))
+        np.minimum(out, d, out=out)
+    return out
+
+
+def cell_centres(grid):
+    nx, ny, nz = grid.resolution
+    z, y, x = np.meshgrid(np.arange(nz), np.arange(ny), np.arange(nx), indexing="ij")
+    return grid.bounds[0] + (np.stack([x, y, z], -1).reshape(-1, 3) + 0.5) * grid.cell_size
+
+
+def brute_edt(occupied, weights):
+    """Exact Euclidean distance transform of the occupancy (in smallest-cell units), brute force."""
+    occ = np.argwhere(occupied)[:, ::-1]  # (x, y, z)
+    nz, ny, nx = occupied.shape
+    z, y, x = np.meshgrid(np.arange(nz), np.arange(ny), np.arange(nx), indexing="ij")
+    p = np.stack([x, y, z], -1).reshape(-1, 3)
+    best = np.full(len(p), np.inf)
+    for q in occ:
+        np.minimum(best, ((p - q) ** 2 * weights).sum(axis=1), out=best)
+    return np.sqrt(best).reshape(occupied.shape)
+
+
+def test_is_closed():
+    assert ds.is_closed(icosphere())
+    assert not ds.is_closed(open_bowl())
+    m = icosphere()
+    flipped = m.faces.copy()
+    flipped[0] = flipped[0, ::-1]  # one face wound the wrong way
+    assert not ds.is_closed(load_mesh((m.vertices, flipped)))
+
+
+def test_point_triangle_distance_against_dense_sampling(rng):
+    tri = rng.normal(size=(1, 3, 3))
+    u, v = np.meshgrid(np.linspace(0, 1, 301), np.linspace(0, 1, 301))
+    keep = (u + v) <= 1
+    samples = tri[0, 0] + u[keep, None] * (tri[0, 1] - tri[0, 0]) + v[keep, None] * (tri[0, 2] - tri[0, 0])
+    pts = rng.normal(size=(50, 3)) * 2
+    exact = rd.point_triangle_distance(pts, np.repeat(tri, 50, 0))
+    dense = np.linalg.norm(pts[:, None] - samples[None], axis=2).min(axis=1)
+    assert np.all(exact <= dense + 1e-12)
+    assert np.all(dense - exact < 0.02)  # the sampling's spacing bounds its error
+
+
+def test_propagation_against_brute_force_edt():
+    """Danielsson's propagation never underestimates, is exact for one occupied cell, and its
+    known errors on a real occupancy stay small (measured here, stated in BENCHMARKS.md)."""
+    one = np.zeros((9, 10, 11), bool)
+    one[4, 3, 7] = True
+    w = np.array([1.0, 1.44, 1.21], np.float32)
+    grid = Grid(np.array([[0, 0, 0], [11, 12, 11.0]]), (11, 10, 9))
+    got = rd.propagate(one, w)
+    best, _ = rd.resolve(grid, got, np.where(one, 0, -1), np.zeros((1, 3), np.float32), np.zeros((1, 3), int), w)
+    assert np.all(best == 4 * 110 + 3 * 11 + 7)
+
+    mesh = icosphere(1.0, 2)
+    grid = BakeOptions(resolution=(20, 17, 23)).grid(mesh)
+    field = rd.distance_field(grid, grid_vertices(grid, mesh), mesh.faces, closed=False)
+    weights = ds.metric_weights(grid)
+    exact = brute_edt(field["occupied"], weights.astype(np.float64))
+    got = field["occupancy_distance"] / np.min(grid.cell_size)
+    assert np.all(got >= exact - 1e-6)
+    err = got - exact
+    assert (err < 1e-6).mean() > 0.95
+    assert err.max() < 0.5
+
+
+def test_reference_accuracy_and_sign_on_a_sphere():
+    mesh = icosphere(1.0, 3)
+    grid = BakeOptions(resolution=16).grid(mesh)
+    field = rd.distance_field(grid, grid_vertices(grid, mesh), mesh.faces, closed=True)
+    exact = brute_surface_distance(mesh, cell_centres(grid)).reshape(grid.shape)
+    cell = np.min(grid.cell_size)
+    err = (np.abs(field["distance"]) - exact) / cell
+    assert err.min() > -1e-6  # a distance to a real triangle is never below the exact one
+    assert np.abs(err).mean() <= 0.1 and np.abs(err).max() <= 1.0
+    inside = np.linalg.norm(cell_centres(grid), axis=1).reshape(grid.shape) < 1.0
+    far = exact > cell
+    assert np.all((field["distance"] < 0)[far] == inside[far])
+    assert inside.sum() > 100
+
+
+@pytest.mark.parametrize("method", ["rows", "planes"])
+def test_gpu_matches_reference(ctx, method):
+    mesh = icosphere(1.0, 2, center=(0.1, -0.2, 0.05))
+    grid = BakeOptions(resolution=(19, 14, 17)).grid(mesh)  # non-cubic cells, odd sizes
+    gpu = run_gpu(ctx, mesh, grid, method)
+    ref = rd.distance_field(grid, grid_vertices(grid, mesh), mesh.faces, closed=True)
+    assert np.array_equal(gpu["covered"], ref["occupied"])
+    assert np.array_equal(gpu["nearest"], ref["nearest"])  # the integer propagation: exact
+    assert np.array_equal(gpu["nearest_cell"], ref["nearest_cell"])
+    assert np.array_equal(gpu["winding"], ref["winding"])
+    # The triangle choices compare float32 distances on the GPU with float64 in numpy, so a
+    # near tie can go either way; every GPU value is the exact distance to its own triangle.
+    cell = np.min(grid.cell_size)
+    tri = gpu["refined_triangle"].astype(np.int64).ravel()
+    own = rd.point_triangle_distance(cell_centres(grid), mesh.triangles[tri]).reshape(grid.shape)
+    np.testing.assert_allclose(np.abs(gpu["distance"]), own, atol=1e-4 * cell)
+    # Where the nearest point is a vertex shared by several triangles they tie exactly, so
+    # the triangles may differ; the distances may not, beyond a near tie's consequences.
+    diff = np.abs(gpu["distance"] - ref["distance"]) / cell
+    assert diff.max() < 0.1 and diff.mean() < 0.005
+
+
+def test_open_mesh_is_unsigned(ctx):
+    mesh = open_bowl()
+    grid = BakeOptions(resolution=12).grid(mesh)
+    gpu = run_gpu(ctx, mesh, grid)
+    assert gpu["distance"].min() >= 0.0
+    ref = rd.distance_field(grid, grid_vertices(grid, mesh), mesh.faces, closed=False)
+    assert np.abs(gpu["distance"] - ref["distance"]).max() < 0.1 * np.min(grid.cell_size)
+
+
+def test_library_lookup_gpu_matches_numpy(ctx, rng):
+    field = rng.normal(size=(5, 6, 7)).astype(np.float32)
+    bounds = np.array([[-1.0, 0.0, 2.0], [1.0, 3.0, 2.5]])
+    angle = 0.7
+    rot = np.eye(4)
+    rot[:2, :2] = [[np.cos(angle), -np.sin(angle)], [np.sin(angle), np.cos(angle)]]
+    model = rot @ np.diag([2.0, 2.0, 2.0, 1.0])
+    model[:3, 3] = (0.5, -1.0, 3.0)
+    w2v = evaluate.uvw_matrix(bounds) @ np.linalg.inv(model)
+    mesh_pts = rng.uniform(bounds[0] - 0.6, bounds[1] + 0.6, (400, 3))
+    world = mesh_pts @ model[:3, :3].T + model[:3, 3]
+    got = volume_distance_gpu(ctx, field, w2v, world, 2.0)
+    want = evaluate.volume_distance(field, bounds, world, w2v, 2.0)
+    np.testing.assert_allclose(got, want, atol=1e-4)
+    # Outside the box the value is the world distance to the box where the field is small.
+    lo, hi = bounds
+    outside = np.any((mesh_pts < lo) | (mesh_pts > hi), axis=1)
+    box = np.linalg.norm(mesh_pts - np.clip(mesh_pts, lo, hi), axis=1) * 2.0
+    assert np.all(want[outside] >= box[outside] - 1e-9)
