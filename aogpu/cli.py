@@ -204,6 +204,14 @@ def cmd_bench_stages(args: argparse.Namespace) -> int:
     print(bench_main(meshes, args.resolutions, args.repeats, args.backend))
     return 0
 
+def cmd_bench_distance(args: argparse.Namespace) -> int:
+    from .bench.distance import main as bench_main
+
+    meshes = _bench_meshes(args.meshes, False)
+    print(bench_main(meshes, args.resolutions, args.repeats, args.backend))
+    return 0
+
+
 def _add_view_options(p: argparse.ArgumentParser) -> None:
     from .render.transforms import UP_AXES
 
@@ -343,6 +351,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("-r", "--resolutions", type=int, nargs="+", default=[32, 64])
     p.add_argument("-n", "--repeats", type=int, default=20)
     p.set_defaults(func=cmd_bench_stages)
+    p = bench_sub.add_parser("distance", help="distance field: error against the exact surface distance and "
+                             "the exact transform, sign, cost against the occlusion sweep")
+    p.add_argument("meshes", nargs="*", help="mesh files (default: ../shared/meshes)")
+    p.add_argument("-r", "--resolutions", type=int, nargs="+", default=[32, 64])
+    p.add_argument("-n", "--repeats", type=int, default=5)
+    p.set_defaults(func=cmd_bench_distance)
     p = bench_sub.add_parser("speed", help="stages, dispatch strategies, scaling, skips and cold start")
     p.add_argument("meshes", nargs="*", help="mesh files (default: ../shared/meshes)")
     p.add_argument("--quick", action="store_true", help="small smoke run (under a minute)")

@@ -44,19 +44,25 @@ class MemoryEstimate:
 
 
 def estimate_memory(resolution: Resolution, n_vertices: int = 0, n_faces: int = 0,
-                    keep_octants: bool = False, distance: bool = False) -> MemoryEstimate:
+                    keep_octants: bool = False) -> MemoryEstimate:
     """Bytes a bake of this size needs at its peak, from the buffers the stages allocate."""
     nx, ny, nz = parse_resolution(resolution)
     cells = nx * ny * nz
     mesh = 12 * int(n_vertices) + 4 * 3 * int(n_faces) + 12 * int(n_faces)  # vbo, ibo, normals
     host = HOST_BYTES_PER_CELL * cells + (HOST_OCTANT_BYTES_PER_CELL * cells if keep_octants else 0)
     device = DEVICE_BYTES_PER_CELL * cells + mesh
-    if distance:
-        # metric triangles, the columns layout and winding rows: a few vec4 per face
-        device += DEVICE_DISTANCE_BYTES_PER_CELL * cells + 4 * 24 * int(n_faces)
-        host += HOST_DISTANCE_BYTES_PER_CELL * cells
     return MemoryEstimate(device=device, host=host,
                           largest_buffer=4 * N_OCTANTS * cells)
+
+
+def with_distance(need: MemoryEstimate, resolution: Resolution, n_faces: int = 0) -> MemoryEstimate:
+    """``need`` plus what the distance stage adds (``distance=True``)."""
+    nx, ny, nz = parse_resolution(resolution)
+    cells = nx * ny * nz
+    # metric triangles, the columns layout and the winding rows: a few vec4 per face
+    extra = DEVICE_DISTANCE_BYTES_PER_CELL * cells + 4 * 36 * int(n_faces)
+    return MemoryEstimate(device=need.device + extra, host=need.host + HOST_DISTANCE_BYTES_PER_CELL * cells,
+                          largest_buffer=need.largest_buffer)
 
 
 def parse_memory_budget(value: object) -> int:

@@ -40,9 +40,12 @@ ROLES = ("grid", "result", "output", "speed", "limit")
 
 
 def _option(default: Any, role: str, help: str, *, flag: Optional[str] = None,
-            short: Optional[str] = None) -> Any:
+            short: Optional[str] = None, dest: Optional[str] = None) -> Any:
+    # ``dest``: the argparse name when the field's own is taken by another command's option
+    # (``distance``: ``aogpu render --distance`` is the camera's).
     assert role in ROLES
-    return field(default=default, metadata={"role": role, "help": help, "flag": flag, "short": short})
+    return field(default=default, metadata={"role": role, "help": help, "flag": flag, "short": short,
+                                            "dest": dest})
 
 
 @dataclass(frozen=True)
@@ -72,7 +75,7 @@ class BakeOptions:
     keep_octants: bool = _option(False, "output", "also return the 8 swept values per cell (AOVolume.octants)")
     distance: bool = _option(False, "output",
                              "also bake a distance field on the same grid (AOVolume.distance, mesh units, "
-                             "negative inside closed meshes)", flag="--distance-field")
+                             "negative inside closed meshes)", flag="--distance-field", dest="distance_field")
     voxelize_method: Optional[str] = _option(
         None, "speed", f"voxeliser layout: {', '.join(VOXELIZE_METHODS)} (default: per device, or $AOGPU_VOXELIZE)",
         flag="--voxelize-method")
@@ -209,7 +212,8 @@ class BakeOptions:
                                     help="keep each cell's own seed in what it sees (Willmott's published "
                                          "sweep: --combine willmott --keep-self)")
             elif isinstance(f.default, bool):
-                parser.add_argument(*flags, dest=f.name, action="store_true", help=f.metadata["help"])
+                parser.add_argument(*flags, dest=f.metadata["dest"] or f.name, action="store_true",
+                                    help=f.metadata["help"])
             else:
                 kwargs: dict[str, Any] = {"dest": f.name, "default": None, "help": help_text}
                 if f.name == "resolution":
@@ -232,7 +236,7 @@ class BakeOptions:
                 if getattr(args, "keep_self", False):
                     values["exclude_self"] = False
                 continue
-            value = getattr(args, f.name, None)
+            value = getattr(args, f.metadata["dest"] or f.name, None)
             if value is None or (isinstance(f.default, bool) and value is False):
                 continue
             values[f.name] = value

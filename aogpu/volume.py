@@ -32,6 +32,9 @@ class AOVolume:
     ``W`` in [0, 1] the fraction of the sphere occluded and ``D_hat`` the unit direction
     toward the occluders (zero where there is none). ``bounds`` is (2, 3) float64 in mesh
     units. ``octants``, when kept, holds the 8 swept values, (8, nz, ny, nx) float32.
+    ``distance``, when baked (``distance=True``), is the distance field at the cell centres,
+    (nz, ny, nx) float32 in mesh units, negative inside a closed mesh
+    (``settings["distance"]`` says whether it is signed).
     """
 
     data: np.ndarray
@@ -39,6 +42,7 @@ class AOVolume:
     settings: dict[str, Any] = field(default_factory=dict)
     octants: Optional[np.ndarray] = None
     timings: dict[str, float] = field(default_factory=dict)
+    distance: Optional[np.ndarray] = None
 
     @property
     def resolution(self) -> tuple[int, int, int]:

@@ -102,7 +102,7 @@ def test_key_holds_what_changes_the_result_only():
     key = base.key(mesh)
     roles = option_roles()
     changed = {"resolution": 9, "bounds": [[-1, -1, -1], [2, 2, 2]], "eps": 0.25, "two_sided": True,
-               "combine": "average", "exclude_self": False, "keep_octants": True,
+               "combine": "average", "exclude_self": False, "keep_octants": True, "distance": True,
                "voxelize_method": "raster", "sweep_method": "planes", "skip_empty": False, "memory_budget": "1G"}
     assert set(changed) == {f.name for f in fields(BakeOptions)}  # a new field needs a line here
     for name, value in changed.items():

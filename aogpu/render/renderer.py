@@ -108,28 +108,47 @@ class Renderer:
             tex.release()
         self._keys_by_id.pop(id(volume.data), None)
 
-    def program(self, n_volumes: int, output: str = "shaded", form_factor: str = "exact") -> moderngl.Program:
-        """The compiled scene program for ``n_volumes`` volumes (0 = the plain pass)."""
+    def _distance_texture(self, volume: AOVolume) -> moderngl.Texture3D:
+        key = "distance:" + self._texture_key(volume)
+        if key not in self._textures:
+            field = np.ascontiguousarray(volume.distance, dtype=np.float32)
+            nz, ny, nx = field.shape
+            tex = self.ctx.gl.texture3d((nx, ny, nz), 1, field.tobytes(), dtype="f4")
+            tex.filter = (moderngl.LINEAR, moderngl.LINEAR)
+            tex.repeat_x = tex.repeat_y = tex.repeat_z = False
+            self._textures[key] = tex
+        return self._textures[key]
+
+    def program(self, n_volumes: int, output: str = "shaded", form_factor: str = "exact",
+                n_distance: int = 0) -> moderngl.Program:
+        """The compiled scene program for ``n_volumes`` volumes (0 = the plain pass) and
+        ``n_distance`` distance fields shadowing the key light."""
         if output not in OUTPUTS:
             raise SceneError(f"output must be one of {', '.join(OUTPUTS)}, not {output!r}")
         if form_factor not in FORM_FACTORS:
             raise SceneError(f"form factor must be one of {', '.join(FORM_FACTORS)}, not {form_factor!r}")
         defines = {"AO_VOLUMES": n_volumes, "RENDER_OUTPUT": OUTPUTS.index(output),
-                   "AO_FORM_FACTOR": FORM_FACTORS.index(form_factor)}
+                   "AO_FORM_FACTOR": FORM_FACTORS.index(form_factor), "DISTANCE_SHADOWS": n_distance}
         return self.ctx.program("render/scene.vert", "render/scene.frag", defines=defines)
 
     # -- drawing -----------------------------------------------------------------------------
     def draw(self, scene: Scene, ao: bool = True, output: str = "shaded", form_factor: str = "exact",
              ao_strength: float = 1.0, target: Optional[moderngl.Framebuffer] = None,
-             viewport: Optional[tuple[int, int, int, int]] = None) -> None:
+             viewport: Optional[tuple[int, int, int, int]] = None, shadows: bool = False) -> None:
         """Draw ``scene`` into the framebuffer (no readback). ``ao=False`` uses the plain pass:
-        the same shading with no AO code compiled in. ``target`` draws into another
+        the same shading with no AO code compiled in. ``shadows`` gives the key light a soft
+        shadow sphere-traced through the distance field of every object baked with one
+        (``distance=True``; objects without one cast none). ``target`` draws into another
         framebuffer instead (a window's), within ``viewport`` = (x, y, width, height) pixels
         (default: all of ``target``); only that rectangle is cleared."""
         volumes = scene.volumes if ao else []
         if len(volumes) > MAX_VOLUMES:
             raise SceneError(f"at most {MAX_VOLUMES} AO volumes per scene, got {len(volumes)}")
-        prog = self.program(len(volumes), output, form_factor)
+        fields = [o for o in scene.objects if o.volume is not None and o.volume.distance is not None] \
+            if shadows else []
+        if len(volumes) + len(fields) > 2 * MAX_VOLUMES:
+            raise SceneError(f"at most {MAX_VOLUMES} distance fields per scene, got {len(fields)}")
+        prog = self.program(len(volumes), output, form_factor, len(fields))
         gl = self.ctx.gl
         fbo = self.fbo if target is None else target
         if viewport is None:
@@ -154,6 +173,18 @@ class Renderer:
                 self._texture(obj.volume).use(unit)
             self._set(prog, "u_volume", np.arange(len(volumes), dtype="i4").tobytes())
             self._set(prog, "u_worldToVolume", b"".join(gl_bytes(o.world_to_volume()) for o in volumes))
+        if fields:
+            units = np.arange(len(volumes), len(volumes) + len(fields), dtype="i4")
+            for unit, obj in zip(units, fields):
+                self._distance_texture(obj.volume).use(int(unit))
+            self._set(prog, "u_distance", units.tobytes())
+            self._set(prog, "u_distanceToVolume", b"".join(gl_bytes(o.world_to_volume()) for o in fields))
+            scales = [similarity_scale(o.model) for o in fields]
+            self._set(prog, "u_distanceScale", np.array(scales, "f4").tobytes())
+            # Start a cell and a half off the surface: the field is exact only at cell centres.
+            cell = max(float(np.min(o.volume.grid.cell_size)) * s for o, s in zip(fields, scales))
+            self._set(prog, "u_shadowStart", 1.5 * cell)
+            self._set(prog, "u_shadowSoftness", 8.0)
 
         draws = []
         if scene.ground is not None:
@@ -194,10 +225,11 @@ class Renderer:
         return np.frombuffer(raw, dtype=np.float32).reshape(height, width, 4)[::-1].copy()
 
     def render(self, scene: Scene, ao: bool = True, output: str = "shaded", form_factor: str = "exact",
-               ao_strength: float = 1.0) -> np.ndarray:
+               ao_strength: float = 1.0, shadows: bool = False) -> np.ndarray:
         """Draw and read back: (H, W, 4) float32 (``shaded``/``ao``: display values in [0, 1];
         ``data``: occlusion and world x, y, z per pixel, 0 where nothing was drawn)."""
-        self.draw(scene, ao=ao, output=output, form_factor=form_factor, ao_strength=ao_strength)
+        self.draw(scene, ao=ao, output=output, form_factor=form_factor, ao_strength=ao_strength,
+                  shadows=shadows)
         return self.read()
 
     def time_draw(self, scene: Scene, runs: int = 9, **kwargs) -> list[float]:

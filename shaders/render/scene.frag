@@ -9,8 +9,11 @@
 //                   1 the AO term 1 - occlusion as grey (linear)
 //                   2 data: (occlusion, world x, y, z) as floats, for tests
 //   AO_FORM_FACTOR  passed on to the library (exact or fast)
+//   DISTANCE_SHADOWS number of distance fields bound (0: the key light is unshadowed): the key
+//                   light gets a soft shadow sphere-traced through lib/ao_distance.glsl
 
 #include "lib/ao_volume.glsl"
+#include "lib/ao_distance.glsl"
 
 #ifndef AO_VOLUMES
 #define AO_VOLUMES 0
@@ -31,6 +34,42 @@ uniform float u_aoStrength;     // 1: full AO term, 0: none
 #if AO_VOLUMES > 0
 uniform sampler3D u_volume[AO_VOLUMES];
 uniform mat4 u_worldToVolume[AO_VOLUMES];
+#endif
+
+#ifndef DISTANCE_SHADOWS
+#define DISTANCE_SHADOWS 0
+#endif
+#if DISTANCE_SHADOWS > 0
+uniform sampler3D u_distance[DISTANCE_SHADOWS];
+uniform mat4 u_distanceToVolume[DISTANCE_SHADOWS];
+uniform float u_distanceScale[DISTANCE_SHADOWS];   // mesh -> world scale of each model
+uniform float u_shadowStart;                       // world offset along the normal (about a cell)
+uniform float u_shadowSoftness;                    // k of the penumbra: larger is harder
+
+float sceneDistance(vec3 p)
+{
+    float d = 1e30;
+    for (int i = 0; i < DISTANCE_SHADOWS; ++i)
+        d = min(d, aoVolumeDistanceScaled(u_distance[i], u_distanceToVolume[i], p, u_distanceScale[i]));
+    return d;
+}
+
+// Sphere-traced soft shadow toward the key light (Quilez's min(k d / t) penumbra): the
+// visibility in [0, 1]. The field's value is a safe step: it never overestimates by more
+// than the field's error (BENCHMARKS.md), and outside a box it is a lower bound.
+float keyShadow(vec3 p, vec3 n, vec3 l)
+{
+    vec3 origin = p + n * u_shadowStart;
+    float t = u_shadowStart, shade = 1.0;
+    for (int step = 0; step < 64; ++step) {
+        float d = sceneDistance(origin + l * t);
+        shade = min(shade, u_shadowSoftness * d / t);
+        if (shade < 0.001 || t > 1e3)
+            break;
+        t += max(d, 0.25 * u_shadowStart);
+    }
+    return clamp(shade, 0.0, 1.0);
+}
 #endif
 
 out vec4 out_color;
@@ -56,6 +95,10 @@ void main()
 #else
     vec3 ambient = u_ambient * (1.0 - u_aoStrength * occlusion);
     vec3 key = u_keyColor * max(dot(n, u_keyDirection), 0.0);
+#if DISTANCE_SHADOWS > 0
+    if (dot(n, u_keyDirection) > 0.0)
+        key *= keyShadow(v_worldPos, n, u_keyDirection);
+#endif
     vec3 linear = u_albedo * (ambient + key);
     out_color = vec4(pow(max(linear, vec3(0.0)), vec3(1.0 / 2.2)), 1.0);
 #endif
