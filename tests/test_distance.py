@@ -177,3 +177,46 @@ def test_library_lookup_gpu_matches_numpy(ctx, rng):
     outside = np.any((mesh_pts < lo) | (mesh_pts > hi), axis=1)
     box = np.linalg.norm(mesh_pts - np.clip(mesh_pts, lo, hi), axis=1) * 2.0
     assert np.all(want[outside] >= box[outside] - 1e-9)
+
+
+def test_bake_api_and_reference(ctx):
+    import aogpu
+
+    mesh = icosphere(0.8, 2, center=(0.2, 0.0, -0.1))
+    vol = aogpu.bake(mesh, 12, distance=True, context=ctx)
+    assert vol.distance.shape == (12, 12, 12) and vol.distance.dtype == np.float32
+    assert vol.settings["distance"]["signed"] and vol.settings["distance"]["units"] == "mesh"
+    assert "distance" in vol.timings and vol.timings["total"] >= vol.timings["distance"]
+    ref = aogpu.reference.bake(mesh, 12, distance=True)
+    assert np.abs(vol.distance - ref.distance).max() < 0.1 * np.min(vol.grid.cell_size)
+    np.testing.assert_array_equal(vol.data, aogpu.bake(mesh, 12, context=ctx).data)  # AO unchanged
+    assert aogpu.bake(mesh, 12, context=ctx).distance is None
+    bowl = aogpu.bake(open_bowl(), 10, distance=True, context=ctx)
+    assert not bowl.settings["distance"]["signed"] and bowl.distance.min() >= 0
+
+
+def test_bad_input_gets_the_bakes_errors(ctx):
+    import aogpu
+    from aogpu.bake import check_device
+    from aogpu.errors import GridError, MeshError
+    from aogpu.memory import estimate_memory, with_distance
+
+    with pytest.raises(MeshError, match="no triangles"):
+        aogpu.bake((np.eye(3), np.zeros((0, 3), int)), 8, distance=True, context=ctx)
+    with pytest.raises(GridError, match="distance"):
+        aogpu.BakeOptions(distance="yes")
+
+    class Big:
+        max_3d_texture_size = 4096
+        max_storage_block_size = 1 << 40
+
+    grid = Grid.make([[0, 0, 0], [1, 1, 1]], (4, 4, 1025))
+    check_device(BakeOptions(), grid, Big())  # occlusion alone: fine
+    with pytest.raises(GridError, match="largest the distance stage holds"):
+        check_device(BakeOptions(distance=True), grid, Big())
+    tri = (np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0.0]]), np.array([[0, 1, 2]]))
+    plain = estimate_memory(64, 3, 1)
+    need = with_distance(plain, 64, 1)
+    assert need.device > plain.device
+    with pytest.raises(GridError, match="memory budget"):  # fits without the field, not with it
+        aogpu.bake(tri, 64, distance=True, context=ctx, memory_budget=plain.total + 1)

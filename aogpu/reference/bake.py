@@ -7,11 +7,14 @@ from typing import Any, Union
 
 import numpy as np
 
+from ..bake import distance_settings
 from ..mesh import MeshSource, load_mesh
 from ..options import BakeOptions
 from ..grid import Resolution
 from ..voxelize import face_normals, grid_vertices
 from ..volume import AOVolume
+from ..distance import is_closed
+from .distance import distance_field
 from .encode import encode
 from .sweep import sweep
 from .voxelize import voxelize
@@ -34,6 +37,15 @@ def bake(mesh: MeshSource, options: Union[BakeOptions, Resolution, None] = None,
     t2 = time.perf_counter()
     data = encode(swept)
     t3 = time.perf_counter()
-    timings.update(voxelize=t1 - t0, sweep=t2 - t1, encode=t3 - t2, total=t3 - t0)
-    return AOVolume(data=data.astype(np.float32), bounds=grid.bounds.copy(), settings=opts.metadata(m, "reference"),
-                    octants=swept.astype(np.float32) if opts.keep_octants else None, timings=timings)
+    timings.update(voxelize=t1 - t0, sweep=t2 - t1, encode=t3 - t2)
+    settings = opts.metadata(m, "reference")
+    field = None
+    if opts.distance:
+        closed = is_closed(m)
+        field = distance_field(grid, grid_vertices(grid, m), m.faces, closed)["distance"].astype(np.float32)
+        timings["distance"] = time.perf_counter() - t3
+        settings["distance"] = distance_settings(grid, closed)
+    timings["total"] = sum(timings.values())
+    return AOVolume(data=data.astype(np.float32), bounds=grid.bounds.copy(), settings=settings,
+                    octants=swept.astype(np.float32) if opts.keep_octants else None, timings=timings,
+                    distance=field)
