@@ -128,15 +128,17 @@ def _write_figure(mesh, volume, ctx, args, out: Path) -> tuple[str, float]:
     """Render the paper's figure for ``mesh``/``volume`` into ``out``; returns (up, seconds)."""
     import time
 
-    from .render.figure import View, figure
+    from .render.figure import View, distance_figure, figure
     from .render.renderer import Renderer
 
     view = View(azimuth=args.azimuth, elevation=args.elevation, distance=args.distance,
                 fov_y=args.fov, up=args.up)
     start = time.perf_counter()
+    # A volume with a distance field gets the distance figure (slices, soft shadow).
+    make = distance_figure if volume.distance is not None else figure
     with Renderer(args.size, ctx) as renderer:
-        image, up = figure(mesh, volume, renderer, view, form_factor=args.form_factor,
-                           labels=not args.no_labels)
+        image, up = make(mesh, volume, renderer, view, form_factor=args.form_factor,
+                         labels=not args.no_labels)
     seconds = time.perf_counter() - start
     _save_png(image, out)
     return up, seconds
@@ -387,7 +389,7 @@ def build_parser() -> argparse.ArgumentParser:
                                       "term, scene without and with AO")
     p.add_argument("mesh", help="mesh file (OBJ, PLY, STL, OFF, GLB/glTF)")
     p.add_argument("-o", "--out", required=True, help="output PNG")
-    BakeOptions.add_arguments(p, ("resolution", "two_sided", "combine", "exclude_self"))
+    BakeOptions.add_arguments(p, ("resolution", "two_sided", "combine", "exclude_self", "distance"))
     p.add_argument("--volume", default=None, metavar="NPZ", help="use a volume saved by aogpu bake instead of baking")
     _add_view_options(p)
     p.set_defaults(func=cmd_render)

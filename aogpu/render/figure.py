@@ -74,24 +74,7 @@ def field_slice(obj: SceneObject, camera: Camera, size: tuple[int, int],
     if volume is None:
         raise SceneError("the object has no volume to slice")
     width, height = size
-    corners = np.array([[x, y, z] for x in volume.bounds[:, 0] for y in volume.bounds[:, 1]
-                        for z in volume.bounds[:, 2]])
-    world = transform_points(obj.model, corners)
-    centre = world.mean(axis=0)
-    forward = np.asarray(camera.target, float) - np.asarray(camera.eye, float)
-    right = np.cross(forward, [0.0, 1.0, 0.0])
-    right /= np.linalg.norm(right)
-    up = np.array([0.0, 1.0, 0.0])
-    # Frame the box's projection on the plane, keeping the aspect of the panel.
-    u = (world - centre) @ right
-    v = (world - centre) @ up
-    scale = max(np.abs(u).max() / width, np.abs(v).max() / height) * 2.0 * 1.15
-    xs = (np.arange(width) + 0.5 - width / 2) * scale
-    ys = (height / 2 - np.arange(height) - 0.5) * scale
-    gu, gv = np.meshgrid(xs, ys)
-    points = centre + gu.reshape(-1, 1) * right + gv.reshape(-1, 1) * up
-    uvw = transform_points(obj.world_to_volume(), points)
-    inside = np.all((uvw >= 0) & (uvw <= 1), axis=1)
+    centre, right, up, scale, uvw, inside = _slice_plane(obj, camera, size)
     dsa = evaluate.sample_trilinear(volume.data, uvw[inside])
     out = np.empty((width * height, 3), np.uint8)
     out[:] = background
@@ -131,6 +114,103 @@ def field_slice(obj: SceneObject, camera: Camera, size: tuple[int, int],
     return np.asarray(img)
 
 
+def _slice_plane(obj: SceneObject, camera: Camera, size: tuple[int, int]):
+    """The vertical plane through the volume's centre facing ``camera``, framed to ``size``:
+    centre, right, up (world), world units per pixel, every pixel's uvw and whether it lies
+    in the volume's box."""
+    volume = obj.volume
+    width, height = size
+    corners = np.array([[x, y, z] for x in volume.bounds[:, 0] for y in volume.bounds[:, 1]
+                        for z in volume.bounds[:, 2]])
+    world = transform_points(obj.model, corners)
+    centre = world.mean(axis=0)
+    forward = np.asarray(camera.target, float) - np.asarray(camera.eye, float)
+    right = np.cross(forward, [0.0, 1.0, 0.0])
+    right /= np.linalg.norm(right)
+    up = np.array([0.0, 1.0, 0.0])
+    # Frame the box's projection on the plane, keeping the aspect of the panel.
+    u = (world - centre) @ right
+    v = (world - centre) @ up
+    scale = max(np.abs(u).max() / width, np.abs(v).max() / height) * 2.0 * 1.15
+    xs = (np.arange(width) + 0.5 - width / 2) * scale
+    ys = (height / 2 - np.arange(height) - 0.5) * scale
+    gu, gv = np.meshgrid(xs, ys)
+    points = centre + gu.reshape(-1, 1) * right + gv.reshape(-1, 1) * up
+    uvw = transform_points(obj.world_to_volume(), points)
+    inside = np.all((uvw >= 0) & (uvw <= 1), axis=1)
+    return centre, right, up, scale, uvw, inside
+
+
+def distance_slice(obj: SceneObject, camera: Camera, size: tuple[int, int],
+                   background=(255, 255, 255)) -> np.ndarray:
+    """(H, W, 3) uint8 picture of the distance field on the same plane as :func:`field_slice`:
+    outside in blue, inside (a closed mesh's negative values) in orange, both lighter with
+    distance, a dark contour every two cells, and the mesh's cut in black."""
+    volume = obj.volume
+    if volume is None or volume.distance is None:
+        raise SceneError("the object has no distance field to slice (bake with distance=True)")
+    width, height = size
+    centre, right, up, scale, uvw, inside = _slice_plane(obj, camera, size)
+    d = evaluate.sample_trilinear(volume.distance[..., None], uvw[inside])[:, 0]
+    cell = float(np.min(volume.grid.cell_size))
+    extent = float(np.abs(volume.distance).max()) or 1.0
+    t = np.clip(np.abs(d) / extent, 0.0, 1.0)[:, None] ** 0.6
+    outside_c = np.array([0.10, 0.25, 0.60]) * (1 - t) + np.array([0.88, 0.93, 1.0]) * t
+    inside_c = np.array([0.65, 0.25, 0.05]) * (1 - t) + np.array([1.0, 0.90, 0.75]) * t
+    colour = np.where((d < 0)[:, None], inside_c, outside_c)
+    # A contour every two cells: darken where |d| is near a multiple of two cells.
+    phase = np.abs(d / (2.0 * cell))
+    near = np.abs(phase - np.round(phase)) < 0.04
+    colour[near] *= 0.6
+    out = np.empty((width * height, 3), np.uint8)
+    out[:] = background
+    out[inside] = np.rint(colour * 255)
+    img = Image.fromarray(out.reshape(height, width, 3))
+    draw = ImageDraw.Draw(img)
+
+    def to_px(p: np.ndarray) -> np.ndarray:
+        return np.stack([((p - centre) @ right) / scale + width / 2,
+                         height / 2 - ((p - centre) @ up) / scale], axis=-1)
+
+    tri = transform_points(obj.model, obj.mesh.triangles.reshape(-1, 3)).reshape(-1, 3, 3)
+    for a, b in to_px(_plane_cut(tri, centre, np.cross(right, up))):
+        draw.line([tuple(a), tuple(b)], fill=(0, 0, 0), width=1)
+    return np.asarray(img)
+
+
+DISTANCE_PANELS = ("occlusion field W (slice)", "distance field (slice)", "with AO",
+                   "with AO + distance-field shadow")
+
+
+def distance_figure(mesh: Mesh, volume: AOVolume, renderer: Renderer, view: View = View(),
+                    form_factor: str = "exact", labels: bool = True) -> tuple[Image.Image, str]:
+    """Four panels: the occlusion and distance slices, the scene with AO, and with AO and
+    the key light's soft shadow sphere-traced through the field; returns image and up axis."""
+    scene, up = standard_scene(mesh, volume, view, renderer.size[0] / renderer.size[1])
+    obj = scene.objects[0]
+    panels = [
+        field_slice(obj, scene.camera, renderer.size),
+        distance_slice(obj, scene.camera, renderer.size),
+        to_uint8(renderer.render(scene, ao=True, form_factor=form_factor)),
+        to_uint8(renderer.render(scene, ao=True, form_factor=form_factor, shadows=True)),
+    ]
+    return _compose(panels, renderer.size, DISTANCE_PANELS if labels else None), up
+
+
+def _compose(panels: list, size: tuple[int, int], titles) -> Image.Image:
+    width, height = size
+    gap = max(2, width // 80)
+    canvas = Image.new("RGB", (len(panels) * width + (len(panels) - 1) * gap, height), (255, 255, 255))
+    for i, panel in enumerate(panels):
+        canvas.paste(Image.fromarray(panel), (i * (width + gap), 0))
+    if titles:
+        draw = ImageDraw.Draw(canvas)
+        font = ImageFont.load_default(size=max(10, height // 18))
+        for i, text in enumerate(titles):
+            draw.text((i * (width + gap) + 6, 4), text, fill=(40, 40, 40), font=font)
+    return canvas
+
+
 def _plane_cut(tri: np.ndarray, origin: np.ndarray, normal: np.ndarray) -> np.ndarray:
     """Segments (K, 2, 3) where triangles (F, 3, 3) cross the plane through ``origin``."""
     d = (tri - origin) @ normal
@@ -161,14 +241,4 @@ def figure(mesh: Mesh, volume: AOVolume, renderer: Renderer, view: View = View()
         to_uint8(renderer.render(scene, ao=False)),
         to_uint8(renderer.render(scene, ao=True, form_factor=form_factor)),
     ]
-    width, height = renderer.size
-    gap = max(2, width // 80)
-    canvas = Image.new("RGB", (len(panels) * width + (len(panels) - 1) * gap, height), (255, 255, 255))
-    for i, panel in enumerate(panels):
-        canvas.paste(Image.fromarray(panel), (i * (width + gap), 0))
-    if labels:
-        draw = ImageDraw.Draw(canvas)
-        font = ImageFont.load_default(size=max(10, height // 18))
-        for i, text in enumerate(PANELS):
-            draw.text((i * (width + gap) + 6, 4), text, fill=(40, 40, 40), font=font)
-    return canvas, up
+    return _compose(panels, renderer.size, PANELS if labels else None), up
