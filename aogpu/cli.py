@@ -100,6 +100,16 @@ def cmd_export(args: argparse.Namespace) -> int:
     from .export import FORMATS, read, write
 
     out = Path(args.out)
+    if args.field == "distance":
+        from .export.distance import write_distance
+
+        volume = read(args.volume)
+        encoding = args.encoding or "r16f"
+        write_distance(volume, out, encoding)
+        nx, ny, nz = volume.resolution
+        signed = "signed" if volume.settings["distance"].get("signed") else "unsigned"
+        print(f"{args.volume}: distance field {nx}x{ny}x{nz} ({signed}, mesh units) -> {out} ({encoding})")
+        return 0
     _check_volume_output(out, args.encoding)
     volume = read(args.volume)
     write(volume, out, args.encoding)
@@ -333,7 +343,11 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("export", help="convert a volume file to another format")
     p.add_argument("volume", help="volume file (.npz, .ktx2, .exr, .raw or its .json)")
     p.add_argument("-o", "--out", required=True, help="OUT.npz, .ktx2, .exr or .raw (+ .json)")
-    p.add_argument("--encoding", choices=ENCODING_CHOICES, default=None, help=ENCODING_HELP)
+    p.add_argument("--encoding", choices=ENCODING_CHOICES + ("r16f", "r32f"), default=None,
+                   help=ENCODING_HELP + "; the distance field: r16f (default) or r32f")
+    p.add_argument("--field", choices=("occlusion", "distance"), default="occlusion",
+                   help="occlusion (the RGBA volume, default) or distance (its one-channel distance field: "
+                        ".ktx2, .exr or .raw; bake with --distance-field)")
     p.set_defaults(func=cmd_export)
 
     p = sub.add_parser("info", help="print the GL backend, renderer and limits")

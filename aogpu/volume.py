@@ -88,13 +88,15 @@ class AOVolume:
                   "meta": np.frombuffer(json.dumps(meta).encode("utf-8"), dtype=np.uint8)}
         if self.octants is not None:
             arrays["octants"] = np.ascontiguousarray(self.octants, dtype=np.float32)
+        if self.distance is not None:
+            arrays["distance"] = np.ascontiguousarray(self.distance, dtype=np.float32)
         with atomic_path(path, suffix=".npz") as tmp:
             np.savez_compressed(tmp, **arrays)
         return path
 
 
 #: Archive members a volume file may hold (``np.savez`` names them ``<array>.npy``).
-_MEMBERS = ("meta.npy", "data.npy", "octants.npy")
+_MEMBERS = ("meta.npy", "data.npy", "octants.npy", "distance.npy")
 #: The metadata is a few hundred bytes of JSON; anything far larger is not ours.
 _MAX_META_BYTES = 1 << 20
 #: What a damaged archive, member or ``.npy`` header can raise while it is parsed. Pickles
@@ -132,7 +134,8 @@ def load(path: os.PathLike | str, memory_budget: Optional[object] = None) -> AOV
             meta = _parse_meta(path, _read_npy(path, zf, "meta.npy", np.uint8, None, _MAX_META_BYTES))
             nx, ny, nz = meta["resolution"]
             budget = resolve_budget(memory_budget)
-            want = 16 * nx * ny * nz * (3 if "octants.npy" in names else 1)
+            want = 16 * nx * ny * nz * (3 if "octants.npy" in names else 1) \
+                + (4 * nx * ny * nz if "distance.npy" in names else 0)
             if want > budget:
                 raise VolumeFileError(
                     f"{path}: a {nx}x{ny}x{nz} volume needs {format_bytes(want)}, above the memory "
@@ -141,6 +144,8 @@ def load(path: os.PathLike | str, memory_budget: Optional[object] = None) -> AOV
             data = _read_npy(path, zf, "data.npy", np.float32, (nz, ny, nx, 4))
             octants = (_read_npy(path, zf, "octants.npy", np.float32, (N_OCTANTS, nz, ny, nx))
                        if "octants.npy" in names else None)
+            distance = (_read_npy(path, zf, "distance.npy", np.float32, (nz, ny, nx))
+                        if "distance.npy" in names else None)
     except VolumeFileError:
         raise
     except _PARSE_ERRORS as exc:
@@ -148,7 +153,14 @@ def load(path: os.PathLike | str, memory_budget: Optional[object] = None) -> AOV
         raise VolumeFileError(
             f"{path} is not a readable aogpu volume (.npz): {first}; re-bake or re-save it"
         ) from None
-    return _check_loaded(path, meta, data, octants)
+    volume = _check_loaded(path, meta, data, octants)
+    if distance is not None:
+        if not np.all(np.isfinite(distance)):
+            raise VolumeFileError(f"{path}: the distance field holds NaN or Inf; the file was damaged, re-bake it")
+        if not isinstance(volume.settings.get("distance"), dict):
+            raise VolumeFileError(f"{path}: a distance field without its metadata (units, sign); re-bake it")
+        volume.distance = distance
+    return volume
 
 
 def _read_npy(path: Path, zf: zipfile.ZipFile, member: str, dtype: type,

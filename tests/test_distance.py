@@ -220,3 +220,48 @@ def test_bad_input_gets_the_bakes_errors(ctx):
     assert need.device > plain.device
     with pytest.raises(GridError, match="memory budget"):  # fits without the field, not with it
         aogpu.bake(tri, 64, distance=True, context=ctx, memory_budget=plain.total + 1)
+
+
+@pytest.mark.parametrize("suffix,encoding", [(".ktx2", "r16f"), (".ktx2", "r32f"), (".exr", "r16f"),
+                                             (".exr", "r32f"), (".raw", "r32f")])
+def test_distance_files_round_trip(ctx, tmp_path, suffix, encoding):
+    import aogpu
+    from aogpu.export.distance import read_distance, write_distance
+
+    vol = aogpu.bake(icosphere(), 10, distance=True, context=ctx)
+    saved = aogpu.load(vol.save(tmp_path / "v.npz"))
+    np.testing.assert_array_equal(saved.distance, vol.distance)
+    assert saved.settings["distance"] == vol.settings["distance"]
+    path = write_distance(saved, tmp_path / f"d{suffix}", encoding)
+    field, meta = read_distance(path)
+    tol = 0 if encoding == "r32f" else 1e-3 * np.abs(vol.distance).max()
+    np.testing.assert_allclose(field, vol.distance, atol=tol)
+    assert meta["field"] == "distance" and meta["distance"]["signed"] and meta["distance"]["units"] == "mesh"
+    assert meta["resolution"] == [10, 10, 10] and meta["encoding"]["name"] == encoding
+    if suffix == ".ktx2":
+        blob = path.read_bytes()
+        assert struct_unpack("<I", blob, 12) == {"r16f": 76, "r32f": 100}[encoding]  # VK_FORMAT_R16/R32_SFLOAT
+
+
+def struct_unpack(fmt, blob, offset):
+    import struct
+
+    return struct.unpack_from(fmt, blob, offset)[0]
+
+
+def test_export_cli_and_refusals(ctx, tmp_path, capsys):
+    import aogpu
+    from aogpu.cli import main
+
+    mesh_file = tmp_path / "s.obj"
+    m = trimesh.creation.icosphere(subdivisions=1)
+    m.export(mesh_file)
+    assert main(["bake", str(mesh_file), "-r", "8", "--distance-field", "-o", str(tmp_path / "s.npz")]) == 0
+    assert aogpu.load(tmp_path / "s.npz").distance is not None
+    assert main(["export", str(tmp_path / "s.npz"), "--field", "distance", "-o", str(tmp_path / "s.ktx2")]) == 0
+    assert "signed" in capsys.readouterr().out
+    assert main(["bake", str(mesh_file), "-r", "8", "-o", str(tmp_path / "plain.npz")]) == 0
+    capsys.readouterr()
+    assert main(["export", str(tmp_path / "plain.npz"), "--field", "distance", "-o", str(tmp_path / "p.ktx2")]) == 2
+    assert "no distance field" in capsys.readouterr().err
+    assert not (tmp_path / "p.ktx2").exists()
