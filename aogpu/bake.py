@@ -130,6 +130,9 @@ def bake(mesh: MeshSource, options: Union[BakeOptions, Resolution, None] = None,
     settings["gl_renderer"] = ctx.renderer
     settings["voxelize_method"], settings["sweep_method"] = methods
     if field is not None:
+        if not np.all(np.isfinite(field)):  # no cell meets the mesh: nothing to measure from
+            raise GridError("no cell of the grid meets the mesh, so it has no distance field; give bounds "
+                            "that hold the mesh (or bake without distance=True)")
         settings["distance"] = distance_settings(grid, closed)
     volume = AOVolume(data=data, bounds=grid.bounds.copy(), settings=settings, octants=octants,
                       timings=timings, distance=field)

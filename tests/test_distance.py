@@ -215,6 +215,8 @@ def test_bad_input_gets_the_bakes_errors(ctx):
     with pytest.raises(GridError, match="largest the distance stage holds"):
         check_device(BakeOptions(distance=True), grid, Big())
     tri = (np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0.0]]), np.array([[0, 1, 2]]))
+    with pytest.raises(GridError, match="no cell of the grid meets the mesh"):
+        aogpu.bake(tri, 8, distance=True, bounds=[[5, 5, 5], [6, 6, 6]], context=ctx)
     plain = estimate_memory(64, 3, 1)
     need = with_distance(plain, 64, 1)
     assert need.device > plain.device
