@@ -267,3 +267,23 @@ def test_export_cli_and_refusals(ctx, tmp_path, capsys):
     assert main(["export", str(tmp_path / "plain.npz"), "--field", "distance", "-o", str(tmp_path / "p.ktx2")]) == 2
     assert "no distance field" in capsys.readouterr().err
     assert not (tmp_path / "p.ktx2").exists()
+
+
+def test_renderer_soft_shadow_through_the_field(ctx):
+    import aogpu
+    from aogpu.render.figure import View, standard_scene
+    from aogpu.render.renderer import Renderer
+
+    mesh = icosphere(1.0, 2)
+    with_field = aogpu.bake(mesh, 16, distance=True, context=ctx)
+    scene, _ = standard_scene(mesh, with_field, View(azimuth=200, elevation=35))
+    with Renderer((96, 72), ctx) as r:
+        plain = r.render(scene)
+        shadowed = r.render(scene, shadows=True)
+        without_field = aogpu.bake(mesh, 16, context=ctx)
+        scene2, _ = standard_scene(mesh, without_field, View(azimuth=200, elevation=35))
+        no_field = r.render(scene2, shadows=True)
+    np.testing.assert_array_equal(no_field, plain)  # objects without a field cast no shadow
+    darker = (plain - shadowed)[..., :3].max(axis=-1)
+    assert (shadowed[..., :3] <= plain[..., :3] + 1e-6).all()  # a shadow only takes light away
+    assert (darker > 0.05).mean() > 0.02  # and it falls somewhere visible (the ground behind)
