@@ -2,6 +2,7 @@
  * ground truth. Triangles are binned by their boxes into a uniform grid; each query visits
  * bins in growing Chebyshev rings around its own (clamped) bin and stops once a ring can hold
  * nothing nearer than the best found: bins r + 1 rings out lie at least r bin widths away.
+ * Each ring visits only its shell (O(r^2) bins).
  * Point-triangle distance: inside the prism the plane distance, else the nearest edge. */
 #include <math.h>
 #include <stdlib.h>
@@ -123,12 +124,11 @@ int aogpu_native_distance(const double *tris, long nf, const double *points, lon
                 if (z < 0 || z >= dims[2]) continue;
                 for (int y = c[1] - r; y <= c[1] + r; ++y) {
                     if (y < 0 || y >= dims[1]) continue;
-                    for (int x = c[0] - r; x <= c[0] + r; ++x) {
+                    /* Inside the shell's z and y range only its two x faces are on the ring. */
+                    int inner = r > 0 && abs(z - c[2]) < r && abs(y - c[1]) < r;
+                    int xstep = inner ? 2 * r : 1;
+                    for (int x = c[0] - r; x <= c[0] + r; x += xstep) {
                         if (x < 0 || x >= dims[0]) continue;
-                        int ring = abs(x - c[0]);
-                        if (abs(y - c[1]) > ring) ring = abs(y - c[1]);
-                        if (abs(z - c[2]) > ring) ring = abs(z - c[2]);
-                        if (ring != r) continue;
                         long b = ((long)z * dims[1] + y) * dims[0] + x;
                         for (long k = count[b]; k < count[b + 1]; ++k) {
                             const double *t = tris + items[k] * 9;
