@@ -17,6 +17,7 @@ bake, medians of interleaved runs, with the device's GL_RENDERER.
 from __future__ import annotations
 
 import statistics
+import sys
 import time
 from pathlib import Path
 from typing import Optional, Sequence
@@ -134,5 +135,9 @@ def to_markdown(rows: Sequence[dict], renderer: str, repeats: int) -> str:
 def main(meshes: Sequence[Path], resolutions: Sequence[int] = (32, 64), repeats: int = 5,
          backend: Optional[str] = None) -> str:
     with Context(backend) as ctx:
-        rows = [measure(ctx, Path(m), r, repeats) for r in resolutions for m in meshes]
+        rows = []
+        for r in resolutions:
+            for m in meshes:
+                rows.append(measure(ctx, Path(m), r, repeats))
+                print(f"{Path(m).stem} {r}: done", file=sys.stderr, flush=True)  # progress: the run is long
         return to_markdown(rows, ctx.renderer, repeats)

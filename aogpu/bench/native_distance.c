@@ -130,6 +130,17 @@ int aogpu_native_distance(const double *tris, long nf, const double *points, lon
                     for (int x = c[0] - r; x <= c[0] + r; x += xstep) {
                         if (x < 0 || x >= dims[0]) continue;
                         long b = ((long)z * dims[1] + y) * dims[0] + x;
+                        if (count[b] == count[b + 1]) continue;
+                        /* Skip a bin whose box lies no nearer than the best found. */
+                        int cell[3] = {x, y, z};
+                        double gap2 = 0;
+                        for (int i = 0; i < 3; ++i) {
+                            double blo = lo[i] + cell[i] * h, bhi = blo + h, g = 0;
+                            if (p[i] < blo) g = blo - p[i];
+                            else if (p[i] > bhi) g = p[i] - bhi;
+                            gap2 += g * g;
+                        }
+                        if (gap2 >= best) continue;
                         for (long k = count[b]; k < count[b + 1]; ++k) {
                             const double *t = tris + items[k] * 9;
                             double d = tri2(p, t, t + 3, t + 6);
