@@ -12,8 +12,9 @@ from .encode import encode_to_buffer, read_volume
 from .gl.context import Context, default_context
 from .grid import N_OCTANTS, Grid, Resolution
 from .cache import BakeCache
+from .distance import MAX_DISTANCE_RESOLUTION, distance, is_closed, read_distance, upload_distance
 from .errors import GPUError, GridError
-from .memory import estimate_memory, format_bytes, resolve_budget
+from .memory import estimate_memory, format_bytes, resolve_budget, with_distance
 from .mesh import Mesh, MeshSource, load_mesh
 from . import propagate as propagate_stage
 from . import sweep as sweep_stage
@@ -27,6 +28,8 @@ from .volume import AOVolume
 #: for a prepared :class:`~aogpu.mesh.Mesh` or an unchanged Trimesh) and making the grid.
 #: ``timings["total"]`` is the wall time of the whole ``bake()`` call, more than their sum.
 STAGES = ("prepare", "upload", "voxelize", "sweep", "encode", "readback")
+#: Timed with ``distance=True``: the distance passes (aogpu.distance), between sweep and encode.
+DISTANCE_STAGE = "distance"
 
 
 def check_device(options: BakeOptions, grid: Grid, ctx: Context, *, n_vertices: int = 0,
@@ -39,7 +42,16 @@ def check_device(options: BakeOptions, grid: Grid, ctx: Context, *, n_vertices: 
             f"resolution {grid.resolution} exceeds this device's largest 3D texture ({limit}); "
             "use a smaller resolution"
         )
+    if options.distance:
+        limit3 = MAX_DISTANCE_RESOLUTION
+        if any(n > m for n, m in zip(grid.resolution, limit3)):
+            raise GridError(
+                f"a distance field at {grid.resolution[0]}x{grid.resolution[1]}x{grid.resolution[2]} is above "
+                f"the largest the distance stage holds ({limit3[0]}x{limit3[1]}x{limit3[2]}); lower the resolution"
+            )
     need = estimate_memory(grid.resolution, n_vertices, n_faces, keep_octants)
+    if options.distance:
+        need = with_distance(need, grid.resolution, n_faces)
     budget = resolve_budget(memory_budget)
     if need.total > budget:
         raise GridError(
@@ -119,7 +131,9 @@ def bake(mesh: MeshSource, options: Union[BakeOptions, Resolution, None] = None,
             hit.timings = {"cache_hit": time.perf_counter() - lookup, "total": time.perf_counter() - start}
             return hit
     timings: dict[str, float] = {"prepare": prepared}
-    if opts.propagation == "solid-angle":
+    closed = is_closed(m) if opts.distance else False
+    field = None
+    if opts.propagation == "solid-angle":  # BakeOptions refuses distance=True with it
         methods = ("columns", "solid-angle")
         data, octants = _run_solid_angle(ctx, grid, m, opts.two_sided, timings), None
     else:
@@ -128,20 +142,39 @@ def bake(mesh: MeshSource, options: Union[BakeOptions, Resolution, None] = None,
         # Only a mesh the caller holds (prepared, or a Trimesh mapped to its Mesh) keeps its
         # upload; a mesh read from a path lives for this call only.
         keep_upload = m is mesh or type(mesh).__name__ == "Trimesh"
-        data, octants = _run_stages(ctx, grid, m, methods, opts, timings, keep_upload)
+        data, octants, field = _run_stages(ctx, grid, m, methods, opts, timings, keep_upload, closed)
     settings = opts.metadata(m, method="gpu-sweep")
     settings["gl_renderer"] = ctx.renderer
     settings["voxelize_method"], settings["sweep_method"] = methods
+    if field is not None:
+        if not np.all(np.isfinite(field)):  # no cell meets the mesh: nothing to measure from
+            raise GridError("no cell of the grid meets the mesh, so it has no distance field; give bounds "
+                            "that hold the mesh (or bake without distance=True)")
+        settings["distance"] = distance_settings(grid, closed)
     volume = AOVolume(data=data, bounds=grid.bounds.copy(), settings=settings, octants=octants,
-                      timings=timings)
+                      timings=timings, distance=field)
     if cache is not None:
         cache.put(key, volume)
     timings["total"] = time.perf_counter() - start
     return volume
 
 
+def distance_settings(grid: Grid, closed: bool) -> dict[str, Any]:
+    """What a volume's metadata says about its distance field (units and sign)."""
+    return {
+        "units": "mesh",
+        "signed": bool(closed),
+        "sign": "negative inside (winding number along grid rows)" if closed else
+                "unsigned: the mesh is not closed, so it has no inside",
+        "sample": "cell centres",
+        "cell": float(np.min(grid.cell_size)),
+        "method": "danielsson-propagation+triangle-refine",
+    }
+
+
 def _run_stages(ctx: Context, grid: Grid, m: Mesh, methods: tuple[str, str], opts: BakeOptions,
-                timings: dict, keep_upload: bool = False) -> tuple[np.ndarray, Optional[np.ndarray]]:
+                timings: dict, keep_upload: bool = False, closed: bool = False
+                ) -> tuple[np.ndarray, Optional[np.ndarray], Optional[np.ndarray]]:
     resources = []
     try:
         with _stage(ctx, timings, "upload"):
@@ -159,16 +192,28 @@ def _run_stages(ctx: Context, grid: Grid, m: Mesh, methods: tuple[str, str], opt
             swept = sweep(ctx, grid, coverage.seeds, opts.combine, occupied=box, method=methods[1],
                           exclude_self=opts.exclude_self)
             resources.append(swept)
+        result = None
+        if opts.distance:
+            with _stage(ctx, timings, DISTANCE_STAGE):
+                # The seed pass walks the voxeliser's (triangle, column) pairs.
+                columns = mesh_gpu if mesh_gpu.method == "columns" else upload(ctx, grid, m, "columns")
+                if columns is not mesh_gpu:
+                    resources.append(columns)
+                extra = upload_distance(ctx, grid, m, closed)
+                resources.append(extra)
+                result = distance(ctx, grid, columns, coverage.covered, extra, methods[1])
+                resources.append(result)
         with _stage(ctx, timings, "encode"):
             texture = encode_to_buffer(ctx, grid, swept)  # read back only: no 3D texture needed
             resources.append(texture)
         with _stage(ctx, timings, "readback"):
             data = read_volume(grid, texture)
             octants = read_swept(grid, swept) if opts.keep_octants else None
+            field = read_distance(grid, result)["distance"] if result is not None else None
     finally:
         for r in resources:
             r.release()
-    return data, octants
+    return data, octants, field
 
 
 def _run_solid_angle(ctx: Context, grid: Grid, m: Mesh, two_sided: bool, timings: dict) -> np.ndarray:

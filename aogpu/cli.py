@@ -196,6 +196,16 @@ def cmd_export(args: argparse.Namespace) -> int:
     from .export import FORMATS, read, write
 
     out = Path(args.out)
+    if args.field == "distance":
+        from .export.distance import write_distance
+
+        volume = read(args.volume)
+        encoding = args.encoding or "r16f"
+        write_distance(volume, out, encoding)
+        nx, ny, nz = volume.resolution
+        signed = "signed" if volume.settings["distance"].get("signed") else "unsigned"
+        print(f"{args.volume}: distance field {nx}x{ny}x{nz} ({signed}, mesh units) -> {out} ({encoding})")
+        return 0
     _check_volume_output(out, args.encoding)
     volume = read(args.volume)
     write(volume, out, args.encoding)
@@ -222,15 +232,17 @@ def cmd_info(args: argparse.Namespace) -> int:
 
 def _write_figure(mesh, volume, ctx, args, out: Path) -> tuple[str, float]:
     """Render the paper's figure for ``mesh``/``volume`` into ``out``; returns (up, seconds)."""
-    from .render.figure import View, figure
+    from .render.figure import View, distance_figure, figure
     from .render.renderer import Renderer
 
     view = View(azimuth=args.azimuth, elevation=args.elevation, distance=args.distance,
                 fov_y=args.fov, up=args.up)
     start = time.perf_counter()
+    # A volume with a distance field gets the distance figure (slices, soft shadow).
+    make = distance_figure if volume.distance is not None else figure
     with Renderer(args.size, ctx) as renderer:
-        image, up = figure(mesh, volume, renderer, view, form_factor=args.form_factor,
-                           labels=not args.no_labels)
+        image, up = make(mesh, volume, renderer, view, form_factor=args.form_factor,
+                         labels=not args.no_labels)
     seconds = time.perf_counter() - start
     _save_png(image, out)
     return up, seconds
@@ -323,6 +335,14 @@ def cmd_bench_stages(args: argparse.Namespace) -> int:
     print(bench_main(meshes, args.resolutions, args.repeats, args.backend, processes=args.processes,
                      propagations=args.propagation))
     return 0
+
+def cmd_bench_distance(args: argparse.Namespace) -> int:
+    from .bench.distance import main as bench_main
+
+    meshes = _bench_meshes(args.meshes, False)
+    print(bench_main(meshes, args.resolutions, args.repeats, args.backend))
+    return 0
+
 
 def _add_view_options(p: argparse.ArgumentParser) -> None:
     from .render.transforms import UP_AXES
@@ -460,7 +480,11 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("export", help="convert a volume file to another format")
     p.add_argument("volume", help="volume file (.npz, .ktx2, .exr, .raw or its .json)")
     p.add_argument("-o", "--out", required=True, help="OUT.npz, .ktx2, .exr or .raw (+ .json)")
-    p.add_argument("--encoding", choices=ENCODING_CHOICES, default=None, help=ENCODING_HELP)
+    p.add_argument("--encoding", choices=ENCODING_CHOICES + ("r16f", "r32f"), default=None,
+                   help=ENCODING_HELP + "; the distance field: r16f (default) or r32f")
+    p.add_argument("--field", choices=("occlusion", "distance"), default="occlusion",
+                   help="occlusion (the RGBA volume, default) or distance (its one-channel distance field: "
+                        ".ktx2, .exr or .raw; bake with --distance-field)")
     p.set_defaults(func=cmd_export)
 
     p = sub.add_parser("info", help="print the GL backend, renderer and limits")
@@ -484,6 +508,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--processes", type=int, default=5, metavar="N",
                    help="also time whole `aogpu bake` processes, median of N (0: skip; default 5)")
     p.set_defaults(func=cmd_bench_stages)
+    p = bench_sub.add_parser("distance", help="distance field: error against the exact surface distance and "
+                             "the exact transform, sign, cost against the occlusion sweep")
+    p.add_argument("meshes", nargs="*", help="mesh files (default: ../shared/meshes)")
+    p.add_argument("-r", "--resolutions", type=int, nargs="+", default=[32, 64])
+    p.add_argument("-n", "--repeats", type=int, default=5)
+    p.set_defaults(func=cmd_bench_distance)
     p = bench_sub.add_parser("speed", help="stages, dispatch strategies, scaling, skips and cold start")
     p.add_argument("meshes", nargs="*", help="mesh files (default: ../shared/meshes)")
     p.add_argument("--quick", action="store_true", help="small smoke run (under a minute)")
@@ -518,7 +548,7 @@ def build_parser() -> argparse.ArgumentParser:
                                       "term, scene without and with AO")
     p.add_argument("mesh", help="mesh file (OBJ, PLY, STL, OFF, GLB/glTF)")
     p.add_argument("-o", "--out", required=True, help="output PNG")
-    BakeOptions.add_arguments(p, ("resolution", "two_sided", "combine", "exclude_self", "albedo"))
+    BakeOptions.add_arguments(p, ("resolution", "two_sided", "combine", "exclude_self", "albedo", "distance"))
     p.add_argument("--volume", default=None, metavar="NPZ", help="use a volume saved by aogpu bake instead of baking")
     p.add_argument("--bounce", action="store_true",
                    help="draw the first bounce instead: the scene with AO, with AO + bounce, and the bounce light")

@@ -41,9 +41,12 @@ ROLES = ("grid", "result", "output", "speed", "limit")
 
 
 def _option(default: Any, role: str, help: str, *, flag: Optional[str] = None,
-            short: Optional[str] = None) -> Any:
+            short: Optional[str] = None, dest: Optional[str] = None) -> Any:
+    # ``dest``: the argparse name when the field's own is taken by another command's option
+    # (``distance``: ``aogpu render --distance`` is the camera's).
     assert role in ROLES
-    return field(default=default, metadata={"role": role, "help": help, "flag": flag, "short": short})
+    return field(default=default, metadata={"role": role, "help": help, "flag": flag, "short": short,
+                                            "dest": dest})
 
 
 @dataclass(frozen=True)
@@ -76,6 +79,9 @@ class BakeOptions:
                            "combine and exclude_self then do not apply)",
         flag="--propagation")
     keep_octants: bool = _option(False, "output", "also return the 8 swept values per cell (AOVolume.octants)")
+    distance: bool = _option(False, "output",
+                             "also bake a distance field on the same grid (AOVolume.distance, mesh units, "
+                             "negative inside closed meshes)", flag="--distance-field", dest="distance_field")
     voxelize_method: Optional[str] = _option(
         None, "speed", f"voxeliser layout: {', '.join(VOXELIZE_METHODS)} (default: per device, or $AOGPU_VOXELIZE)",
         flag="--voxelize-method")
@@ -110,7 +116,7 @@ class BakeOptions:
             object.__setattr__(self, "bounds", tuple(tuple(float(v) for v in row) for row in b))
         else:
             grown_bounds(np.zeros(3), np.ones(3), self.eps)  # validates eps with the grid's message
-        for name in ("two_sided", "exclude_self", "keep_octants", "skip_empty"):
+        for name in ("two_sided", "exclude_self", "keep_octants", "distance", "skip_empty"):
             value = getattr(self, name)
             if not isinstance(value, (bool, np.bool_)):
                 raise GridError(f"{name} must be True or False, not {value!r}")
@@ -119,6 +125,9 @@ class BakeOptions:
             raise GridError(f"unknown combine function {self.combine!r}; choose one of {', '.join(COMBINE_MODES)}")
         if self.propagation not in PROPAGATIONS:
             raise GridError(f"unknown propagation {self.propagation!r}; choose one of {', '.join(PROPAGATIONS)}")
+        if self.distance and self.propagation != "sweep":
+            raise GridError(f"propagation {self.propagation!r} has no distance field yet; "
+                            "bake the field with propagation='sweep' (the default)")
         if self.keep_octants and self.propagation != "sweep":
             raise GridError(f"propagation {self.propagation!r} has no swept octants to keep; "
                             "bake with keep_octants=False or propagation='sweep'")
@@ -186,6 +195,8 @@ class BakeOptions:
         }
         if self.propagation != "sweep":  # keys of sweep bakes stay what they were
             payload["propagation"] = self.propagation
+        if self.distance:  # only when asked, so every key from before stays valid
+            payload["distance"] = True
         return hashlib.sha256(json.dumps(payload, sort_keys=True).encode()).hexdigest()
 
     def _albedo_key(self, mesh) -> dict[str, Any]:
@@ -246,7 +257,8 @@ class BakeOptions:
                                     help="keep each cell's own seed in what it sees (Willmott's published "
                                          "sweep: --combine willmott --keep-self)")
             elif isinstance(f.default, bool):
-                parser.add_argument(*flags, dest=f.name, action="store_true", help=f.metadata["help"])
+                parser.add_argument(*flags, dest=f.metadata["dest"] or f.name, action="store_true",
+                                    help=f.metadata["help"])
             else:
                 kwargs: dict[str, Any] = {"dest": f.name, "default": None, "help": help_text}
                 if f.name == "resolution":
@@ -272,7 +284,7 @@ class BakeOptions:
                 if getattr(args, "keep_self", False):
                     values["exclude_self"] = False
                 continue
-            value = getattr(args, f.name, None)
+            value = getattr(args, f.metadata["dest"] or f.name, None)
             if value is None or (isinstance(f.default, bool) and value is False):
                 continue
             values[f.name] = value

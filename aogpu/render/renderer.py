@@ -114,16 +114,28 @@ class Renderer:
             tex.release()
         self._keys_by_id.pop(id(volume.data), None)
 
+    def _distance_texture(self, volume: AOVolume) -> moderngl.Texture3D:
+        key = "distance:" + self._texture_key(volume)
+        if key not in self._textures:
+            field = np.ascontiguousarray(volume.distance, dtype=np.float32)
+            nz, ny, nx = field.shape
+            tex = self.ctx.gl.texture3d((nx, ny, nz), 1, field.tobytes(), dtype="f4")
+            tex.filter = (moderngl.LINEAR, moderngl.LINEAR)
+            tex.repeat_x = tex.repeat_y = tex.repeat_z = False
+            self._textures[key] = tex
+        return self._textures[key]
+
     def program(self, n_volumes: int, output: str = "shaded", form_factor: str = "exact",
-                bounce: bool = False) -> moderngl.Program:
+                bounce: bool = False, n_distance: int = 0) -> moderngl.Program:
         """The compiled scene program for ``n_volumes`` volumes (0 = the plain pass);
-        ``bounce`` adds each volume's first bounce (``lib/ao_bounce.glsl``) to the ambient light."""
+        ``bounce`` adds each volume's first bounce (``lib/ao_bounce.glsl``) to the ambient light;
+        ``n_distance`` distance fields shadow the key light."""
         if output not in OUTPUTS:
             raise SceneError(f"output must be one of {', '.join(OUTPUTS)}, not {output!r}")
         if form_factor not in FORM_FACTORS:
             raise SceneError(f"form factor must be one of {', '.join(FORM_FACTORS)}, not {form_factor!r}")
         defines = {"AO_VOLUMES": n_volumes, "RENDER_OUTPUT": OUTPUTS.index(output),
-                   "AO_FORM_FACTOR": FORM_FACTORS.index(form_factor)}
+                   "AO_FORM_FACTOR": FORM_FACTORS.index(form_factor), "DISTANCE_SHADOWS": n_distance}
         if bounce:
             defines["AO_BOUNCE"] = 1
         return self.ctx.program("render/scene.vert", "render/scene.frag", defines=defines)
@@ -131,11 +143,14 @@ class Renderer:
     # -- drawing -----------------------------------------------------------------------------
     def draw(self, scene: Scene, ao: bool = True, output: str = "shaded", form_factor: str = "exact",
              ao_strength: float = 1.0, target: Optional[moderngl.Framebuffer] = None,
-             viewport: Optional[tuple[int, int, int, int]] = None, bounce: bool = False) -> None:
+             viewport: Optional[tuple[int, int, int, int]] = None, bounce: bool = False,
+             shadows: bool = False) -> None:
         """Draw ``scene`` into the framebuffer (no readback). ``ao=False`` uses the plain pass:
         the same shading with no AO code compiled in. ``bounce=True`` adds the light each
         object with a volume reflects onto what its volume covers (its own ``albedo``, the key
-        light and the ambient sky; world +y up), to the ambient term. ``target`` draws into another
+        light and the ambient sky; world +y up), to the ambient term. ``shadows`` gives the key
+        light a soft shadow sphere-traced through the distance field of every object baked with
+        one (``distance=True``; objects without one cast none). ``target`` draws into another
         framebuffer instead (a window's), within ``viewport`` = (x, y, width, height) pixels
         (default: all of ``target``); only that rectangle is cleared."""
         volumes = scene.volumes if ao else []
@@ -143,8 +158,13 @@ class Renderer:
             raise SceneError(f"at most {MAX_VOLUMES} AO volumes per scene, got {len(volumes)}")
         if output == "bounce" and not bounce:
             raise SceneError("output='bounce' needs bounce=True")
+        fields = [o for o in scene.objects if o.volume is not None and o.volume.distance is not None] \
+            if shadows else []
+        if len(volumes) + len(fields) > 2 * MAX_VOLUMES:
+            raise SceneError(f"at most {MAX_VOLUMES} distance fields per scene, got {len(fields)}")
         self.ctx.make_current()
-        prog = self.program(len(volumes), output, form_factor, bounce=bounce and bool(volumes))
+        prog = self.program(len(volumes), output, form_factor, bounce=bounce and bool(volumes),
+                            n_distance=len(fields))
         gl = self.ctx.gl
         fbo = self.fbo if target is None else target
         if viewport is None:
@@ -172,6 +192,18 @@ class Renderer:
             if bounce:
                 self._set(prog, "u_volumeAlbedo", np.array([o.albedo for o in volumes], "f4").tobytes())
                 self._set(prog, "u_up", (0.0, 1.0, 0.0))
+        if fields:
+            units = np.arange(len(volumes), len(volumes) + len(fields), dtype="i4")
+            for unit, obj in zip(units, fields):
+                self._distance_texture(obj.volume).use(int(unit))
+            self._set(prog, "u_distance", units.tobytes())
+            self._set(prog, "u_distanceToVolume", b"".join(gl_bytes(o.world_to_volume()) for o in fields))
+            scales = [similarity_scale(o.model) for o in fields]
+            self._set(prog, "u_distanceScale", np.array(scales, "f4").tobytes())
+            # Start a cell and a half off the surface: the field is exact only at cell centres.
+            cell = max(float(np.min(o.volume.grid.cell_size)) * s for o, s in zip(fields, scales))
+            self._set(prog, "u_shadowStart", 1.5 * cell)
+            self._set(prog, "u_shadowSoftness", 8.0)
 
         draws = []
         if scene.ground is not None:
@@ -213,11 +245,12 @@ class Renderer:
         return np.frombuffer(raw, dtype=np.float32).reshape(height, width, 4)[::-1].copy()
 
     def render(self, scene: Scene, ao: bool = True, output: str = "shaded", form_factor: str = "exact",
-               ao_strength: float = 1.0, bounce: bool = False) -> np.ndarray:
+               ao_strength: float = 1.0, bounce: bool = False, shadows: bool = False) -> np.ndarray:
         """Draw and read back: (H, W, 4) float32 (``shaded``/``ao``: display values in [0, 1];
         ``data``: occlusion and world x, y, z per pixel, 0 where nothing was drawn; ``bounce``
         (with ``bounce=True``): the first bounce's linear irradiance)."""
-        self.draw(scene, ao=ao, output=output, form_factor=form_factor, ao_strength=ao_strength, bounce=bounce)
+        self.draw(scene, ao=ao, output=output, form_factor=form_factor, ao_strength=ao_strength, bounce=bounce,
+                  shadows=shadows)
         return self.read()
 
     def time_draw(self, scene: Scene, runs: int = 9, **kwargs) -> list[float]:
