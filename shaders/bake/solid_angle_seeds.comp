@@ -28,7 +28,7 @@ uniform float u_fixed_scale;
 #define AO_TWO_SIDED 0
 #endif
 
-float depthOf(vec3 p, int axis) { return axis == 0 ? p.x : (axis == 1 ? p.y : p.z); }
+// depthOf(p, axis) comes from bake/voxelize_common.glsl.
 
 void addFixed(int base, int channel, float value)
 {
