@@ -20,7 +20,7 @@ from typing import Iterator, Optional, Sequence
 import numpy as np
 
 from .errors import AogpuError, GridError, OutputError
-from .interrupt import exit_code, handle_signals, stderr_line, test_pause
+from .interrupt import exit_code, handle_signals, interrupted, stderr_line, test_pause
 from .options import BakeOptions
 
 
@@ -161,11 +161,10 @@ def _bake_batch(args: argparse.Namespace) -> int:
                 _print_error(f"{path}: {result.error}")
             done.append(path)
             bar.update(1)
-    except KeyboardInterrupt:
+    except KeyboardInterrupt as exc:
         bar.close()
-        not_done = [str(f) for f in files[len(done):]]
-        _print_error(f"interrupted after {len(done)} of {len(files)} files; not done: {', '.join(not_done)}")
-        raise
+        # main() prints the one line, naming what is not done; finished outputs stay.
+        raise interrupted(exc, [str(f) for f in files[len(done):]]) from None
     bar.close()
     n_ok = len(done) - len(failed) + len(missing)
     print(f"{n_ok} of {len(files) + len(missing)} baked in {time.perf_counter() - start:.3f} s | {ctx.renderer}"

@@ -342,5 +342,5 @@ def test_batch_interrupt_keeps_finished_outputs_and_names_the_rest(tmp_path, cap
     assert rc == 130  # the interrupt reached main's handler (aogpu.interrupt), as for one bake
     assert [p.name for p in out.iterdir()] == ["teapot.npz"]
     err = capsys.readouterr().err.strip().splitlines()
-    assert "interrupted after 1 of 3" in err[0] and "fandisk.obj" in err[0] and "spot.obj" in err[0]
-    assert err[-1].startswith("aogpu: interrupted")
+    assert len(err) == 1 and err[0].startswith("aogpu: interrupted; not done: "), err  # one line
+    assert "fandisk.obj" in err[0] and "spot.obj" in err[0] and "teapot.obj" not in err[0]
