@@ -25,12 +25,16 @@ def _library_defines(form_factor: str, border_fade_texels: Optional[float] = Non
 
 def _run(ctx: Context, mode: int, first: np.ndarray, normals: np.ndarray,
          texture: moderngl.Texture3D | None = None, defines: Optional[dict] = None,
-         world_to_volume: Optional[np.ndarray] = None, channels: int = 1) -> np.ndarray:
+         world_to_volume: Optional[np.ndarray] = None, channels: int = 1,
+         program: str = "tools/evaluate_points.comp", vec3s: Optional[dict] = None) -> np.ndarray:
+    """Run one evaluation probe over N points: ``first`` (N, <=4) and ``normals`` (N, 3) in,
+    (N,) or (N, channels) float32 out. ``vec3s`` sets vec3 uniforms the probe still has
+    (a mode may compile some away)."""
     n = len(first)
     packed = np.zeros((n, 2, 4), dtype=np.float32)
     packed[:, 0, : first.shape[1]] = first
     packed[:, 1, :3] = normals
-    shader = ctx.compute("tools/evaluate_points.comp", {"EVAL_MODE": mode, **(defines or {})})
+    shader = ctx.compute(program, {"EVAL_MODE": mode, **(defines or {})})
     ctx.make_current()
     inputs = ctx.gl.buffer(packed.tobytes())
     outputs = ctx.gl.buffer(reserve=4 * channels * max(n, 1))
@@ -43,6 +47,10 @@ def _run(ctx: Context, mode: int, first: np.ndarray, normals: np.ndarray,
         if world_to_volume is not None:
             # moderngl takes matrices column-major: the bytes of the transpose.
             shader["u_worldToVolume"].write(np.asarray(world_to_volume, np.float32).T.tobytes())
+        for name, value in (vec3s or {}).items():
+            member = shader.get(name, None)
+            if member is not None:
+                member.value = tuple(float(v) for v in np.broadcast_to(np.asarray(value, float), (3,)))
         shader["u_count"].value = n
         shader.run(*dispatch_2d((n + 63) // 64))
         ctx.gl.memory_barrier()
@@ -130,35 +138,14 @@ def _run_bounce(ctx: Context, mode: int, first: np.ndarray, normals: np.ndarray,
                 albedo=(1.0, 1.0, 1.0), light_color=(1.0, 1.0, 1.0), sky_color=(1.0, 1.0, 1.0),
                 data: Optional[np.ndarray] = None, world_to_volume: Optional[np.ndarray] = None,
                 lobe: str = "sphere", form_factor: str = "exact") -> np.ndarray:
-    n = len(first)
-    packed = np.zeros((n, 2, 4), dtype=np.float32)
-    packed[:, 0, : first.shape[1]] = first
-    packed[:, 1, :3] = normals
-    shader = ctx.compute("tools/evaluate_bounce.comp", {"EVAL_MODE": mode, **_bounce_defines(lobe, form_factor)})
     ctx.make_current()
     tex = volume_texture(ctx, data) if data is not None else None
-    inputs = ctx.gl.buffer(packed.tobytes())
-    outputs = ctx.gl.buffer(reserve=16 * max(n, 1))
     try:
-        inputs.bind_to_storage_buffer(0)
-        outputs.bind_to_storage_buffer(1)
-        if tex is not None:
-            tex.use(0)
-            shader["u_volume"].value = 0
-        if world_to_volume is not None:
-            shader["u_worldToVolume"].write(np.asarray(world_to_volume, np.float32).T.tobytes())
-        for name, value in (("u_light", light), ("u_up", up), ("u_albedo", albedo),
-                            ("u_lightColor", light_color), ("u_skyColor", sky_color)):
-            member = shader.get(name, None)   # mode 0 compiles the colours away
-            if member is not None:
-                member.value = tuple(float(v) for v in np.broadcast_to(np.asarray(value, float), (3,)))
-        shader["u_count"].value = n
-        shader.run(*dispatch_2d((n + 63) // 64))
-        ctx.gl.memory_barrier()
-        return np.frombuffer(outputs.read(), dtype=np.float32)[: n * 4].reshape(n, 4).copy()
+        return _run(ctx, mode, first, normals, tex, _bounce_defines(lobe, form_factor), world_to_volume,
+                    channels=4, program="tools/evaluate_bounce.comp",
+                    vec3s={"u_light": light, "u_up": up, "u_albedo": albedo, "u_lightColor": light_color,
+                           "u_skyColor": sky_color})
     finally:
-        inputs.release()
-        outputs.release()
         if tex is not None:
             tex.release()
 

@@ -4,7 +4,7 @@ term, and the scene without and with AO, side by side (Willmott 2013, title figu
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Optional
+from typing import Optional, Sequence
 
 import numpy as np
 from PIL import Image, ImageDraw, ImageFont
@@ -197,7 +197,9 @@ def distance_figure(mesh: Mesh, volume: AOVolume, renderer: Renderer, view: View
     return _compose(panels, renderer.size, DISTANCE_PANELS if labels else None), up
 
 
-def _compose(panels: list, size: tuple[int, int], titles) -> Image.Image:
+def _compose(panels: list, size: tuple[int, int], titles, fills: Optional[Sequence[tuple]] = None) -> Image.Image:
+    """Panels (H, W, 3) uint8 side by side with a gap; ``titles`` drawn top left of each, in
+    ``fills`` (default dark grey)."""
     width, height = size
     gap = max(2, width // 80)
     canvas = Image.new("RGB", (len(panels) * width + (len(panels) - 1) * gap, height), (255, 255, 255))
@@ -207,7 +209,7 @@ def _compose(panels: list, size: tuple[int, int], titles) -> Image.Image:
         draw = ImageDraw.Draw(canvas)
         font = ImageFont.load_default(size=max(10, height // 18))
         for i, text in enumerate(titles):
-            draw.text((i * (width + gap) + 6, 4), text, fill=(40, 40, 40), font=font)
+            draw.text((i * (width + gap) + 6, 4), text, fill=fills[i] if fills else (40, 40, 40), font=font)
     return canvas
 
 
@@ -262,15 +264,6 @@ def bounce_figure(mesh: Mesh, volume: AOVolume, renderer: Renderer, view: View =
         to_uint8(renderer.render(scene, ao=True, form_factor=form_factor, bounce=True)),
         to_uint8(np.clip(light * bounce_gain, 0.0, 1.0)),
     ]
-    width, height = renderer.size
-    gap = max(2, width // 80)
-    canvas = Image.new("RGB", (len(panels) * width + (len(panels) - 1) * gap, height), (255, 255, 255))
-    for i, panel in enumerate(panels):
-        canvas.paste(Image.fromarray(panel), (i * (width + gap), 0))
-    if labels:
-        draw = ImageDraw.Draw(canvas)
-        font = ImageFont.load_default(size=max(10, height // 18))
-        names = BOUNCE_PANELS[:2] + (f"{BOUNCE_PANELS[2]} x{bounce_gain:g}",)
-        for i, text in enumerate(names):
-            draw.text((i * (width + gap) + 6, 4), text, fill=(40, 40, 40) if i < 2 else (220, 220, 220), font=font)
-    return canvas, up
+    names = BOUNCE_PANELS[:2] + (f"{BOUNCE_PANELS[2]} x{bounce_gain:g}",)
+    fills = [(40, 40, 40), (40, 40, 40), (220, 220, 220)]  # light text on the dark bounce panel
+    return _compose(panels, renderer.size, names if labels else None, fills), up
