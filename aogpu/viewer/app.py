@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import time
 from pathlib import Path
 from typing import Callable, Optional, Sequence
@@ -70,6 +71,14 @@ def panel_lines(state: ViewerState, frame_seconds: Optional[float]) -> list[tupl
     else:
         lines.append(("H: key help", DIM))
     return lines
+
+
+def _panel_shape(lines: list[tuple[str, tuple]]) -> tuple:
+    """The panel's lines with every digit masked: equal when only numbers changed."""
+    return tuple((_DIGITS.sub("#", text), colour) for text, colour in lines)
+
+
+_DIGITS = re.compile(r"\d")
 
 
 def screenshot_path(folder: Path) -> Path:
@@ -201,7 +210,7 @@ def run(meshes: Sequence[str], size: tuple[int, int] = (1280, 720), window: str 
     draw = ViewerRenderer(ctx)
     log_file = open(log, "w") if log else None
     frame_avg: Optional[float] = None
-    text, text_at = None, -1.0
+    text, text_at, text_shape = None, -1.0, None
     last = time.perf_counter()
     count = 0
     try:
@@ -213,8 +222,12 @@ def run(meshes: Sequence[str], size: tuple[int, int] = (1280, 720), window: str 
             state.tick(dt)
             baking = state.needs_bake
             state.process()
-            if state.show_text and (text is None or baking or now - text_at > TEXT_REFRESH):
-                text, text_at = text_panel(panel_lines(state, frame_avg), size=12), now
+            lines = panel_lines(state, frame_avg)
+            # Numbers (frame time, stage times) refresh every TEXT_REFRESH; anything else a key
+            # changed (help, modes, settings) at once, so a screenshot never shows the old panel.
+            shape = _panel_shape(lines)
+            if state.show_text and (text is None or baking or now - text_at > TEXT_REFRESH or shape != text_shape):
+                text, text_at, text_shape = text_panel(lines, size=12), now, shape
             viewport = (0, 0) + tuple(wnd.buffer_size)
             draw.draw(state, wnd.fbo, viewport, text if state.show_text else None)
             if state.screenshot_requested:
