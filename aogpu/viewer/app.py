@@ -106,7 +106,7 @@ class KeyMap:
         s = state
         step = 0.05
         self.actions: dict = {
-            keys.A: s.toggle_ao, keys.T: s.toggle_ao_only, keys.N: s.toggle_bounce, keys.K: s.toggle_form_factor, keys.B: s.toggle_box, keys.V: s.toggle_coverage,
+            keys.A: s.toggle_ao, keys.T: s.toggle_ao_only, keys.N: s.toggle_bounce, keys.U: s.toggle_shadows, keys.K: s.toggle_form_factor, keys.B: s.toggle_box, keys.V: s.toggle_coverage,
             keys.S: s.cycle_slice, keys.X: s.cycle_slice_axis, keys.O: s.next_octant,
             keys.COMMA: lambda: s.move_slice(-step), keys.PERIOD: lambda: s.move_slice(step),
             keys.M: s.toggle_slice_motion,
@@ -246,7 +246,8 @@ def run(meshes: Sequence[str], size: tuple[int, int] = (1280, 720), window: str 
             if log_file is not None:
                 first = {"renderer": ctx.renderer, "window": window} if count == 1 else {}
                 log_file.write(json.dumps({**first, "frame": count, "seconds": dt, "ao": state.ao,
-                                           "ao_only": state.ao_only, "bounce": state.bounce, "slice": state.slice_mode,
+                                           "ao_only": state.ao_only, "bounce": state.bounce,
+                                           "shadows": state.shadows, "slice": state.slice_mode,
                                            "coverage": state.show_coverage, "settings": state.settings.describe(),
                                            "latency": latency, "selected": state.selected,
                                            "positions": [[round(float(v), 4) for v in o.position] + [o.yaw]

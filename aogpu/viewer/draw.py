@@ -86,7 +86,8 @@ class ViewerRenderer:
             viewport = (0, 0) + tuple(target.size)
         scene = state.scene()
         self.renderer.draw(scene, ao=state.ao, output=state.render_output(), form_factor=state.form_factor,
-                           target=target, viewport=viewport, bounce=state.bounce)
+                           target=target, viewport=viewport, bounce=state.bounce,
+                           shadows=state.shadows)
         gl = self.ctx.gl
         view_proj = scene.camera.projection(viewport[2] / viewport[3]) @ scene.camera.view()
         if state.show_coverage:

@@ -124,6 +124,7 @@ class ViewerState:
         self.ao = True
         self.ao_only = False
         self.bounce = False               # add the first bounce (lib/ao_bounce.glsl) to the ambient light
+        self.shadows = False              # key light's soft shadow, sphere-traced through distance fields
         self.form_factor = "exact"        # the library's AO_FORM_FACTOR: exact or fast
         self.show_box = False
         self.slice_mode = "off"
@@ -249,6 +250,14 @@ class ViewerState:
     def toggle_bounce(self) -> None:
         """The first bounce on or off: the light each model reflects onto what its volume covers."""
         self.bounce = not self.bounce
+
+    def toggle_shadows(self) -> None:
+        """The key light's soft shadow (``lib/ao_distance.glsl``) on or off. Each object's
+        distance field comes from its bake, so turning it on re-bakes with ``distance=True``;
+        turning it off keeps the fields (no re-bake) and stops tracing them."""
+        self.shadows = not self.shadows
+        if self.shadows and not self.settings.distance:
+            self._change(distance=True)
 
     def toggle_form_factor(self) -> None:
         """Exact (Snyder's clipped cap) or fast (within 0.0136 of it) form factor."""
@@ -543,6 +552,7 @@ class ViewerState:
             lines.append(f"frame {frame_seconds * 1e3:.1f} ms ({1.0 / max(frame_seconds, 1e-9):.0f} fps)"
                          f"  AO {'on' if self.ao else 'off'}{'  [AO term]' if self.ao_only else ''}"
                          f"{'  bounce' if self.bounce and self.ao else ''}"
+                         f"{'  shadows' if self.shadows else ''}"
                          f"  form factor {self.form_factor}")
         lines.append(f"bake: {self.settings.describe()}")
         if self.last_bake is not None:
@@ -574,6 +584,7 @@ KEY_HELP = (
     ("Tab / arrows / Q E", "select next / move selected / turn selected"),
     ("A / T / K", "AO on-off / AO term only / form factor exact-fast"),
     ("N", "first bounce on-off (light the models reflect onto what they occlude)"),
+    ("U", "key-light soft shadow through the distance fields on-off (re-bakes with them)"),
     ("B / V", "volume box / voxelised coverage"),
     ("S / X / O", "slice: off-W-direction-octant / axis / next octant"),
     (", . / M", "move slice / slice moves by itself"),
