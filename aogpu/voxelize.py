@@ -243,6 +243,9 @@ def _voxelize_raster(ctx: Context, grid: Grid, mesh_gpu: MeshUpload, defines: di
     mesh_gpu.buffers["normals"].bind_to_storage_buffer(2)
     vao = gl.vertex_array(program, [(mesh_gpu.buffers["vbo"], "3f", "in_grid")],
                           index_buffer=mesh_gpu.buffers["ibo"], index_element_size=4)
+    # moderngl binds the last-bound framebuffer again after making this one: if someone
+    # released that one while bound (a user's, on a shared context), start from the default.
+    ctx.unbind_framebuffer()
     fbo = gl.empty_framebuffer((side, side))
     try:
         fbo.use()

@@ -27,6 +27,29 @@ def ctx():
     context.release()
 
 
+@pytest.fixture(autouse=True)
+def _no_gl_state_left_behind(request):
+    """A test that leaves the shared context broken fails itself, not whichever test meets the
+    damage next (a failure that moves with the test order). Checked after every test that used
+    ``ctx``: no GL error pending, and no released framebuffer still bound. moderngl remembers
+    the bound framebuffer and binds it again after making the next one; when that one was
+    released, the next raster bake on the context failed with GL_INVALID_OPERATION."""
+    yield
+    if "ctx" not in request.fixturenames:
+        return
+    context = request.getfixturevalue("ctx")
+    if context.released:
+        return
+    context.make_current()
+    pending = context.gl.error
+    context.gl.empty_framebuffer((1, 1)).release()  # binds the remembered framebuffer again
+    rebind = context.gl.error
+    context.unbind_framebuffer()
+    assert pending == "GL_NO_ERROR", f"the test left {pending} pending on the shared GL context"
+    assert rebind == "GL_NO_ERROR", ("the test released a framebuffer while it was bound "
+                                     "(call Context.unbind_framebuffer() first)")
+
+
 @pytest.fixture(scope="session")
 def shared_meshes() -> Path:
     # A missing folder is a broken checkout, not a reason to skip: fail loudly.

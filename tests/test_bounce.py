@@ -185,6 +185,7 @@ def _run_dialect(ctx, dialect, dsa, normals, uvw, volume):
         vao.render(moderngl.TRIANGLES, vertices=3)
         return np.frombuffer(fbo.read(components=4, dtype="f4"), np.float32).reshape(n, 4)
     finally:
+        ctx.unbind_framebuffer()  # a released framebuffer left bound breaks the next one made
         for r in (vao, fbo, target, vol, inputs):
             r.release()
 

@@ -20,6 +20,8 @@ import trimesh
 
 import aogpu
 from aogpu.gl.context import MAX_KEPT
+from aogpu.render.renderer import Renderer
+from aogpu.render.scene import Camera, Scene, SceneObject
 
 from robust_helpers import assert_volume_valid, rss_bytes
 from conftest import REPO, mesh_path
@@ -304,3 +306,22 @@ def test_dispatch_2d_stays_within_the_group_limit(groups):
 
     x, y, z = dispatch_2d(groups)
     assert max(x, y) <= 65535 and z == 1 and x * y >= groups and x * (y - 1) < groups
+
+
+def test_a_released_renderer_or_a_stale_framebuffer_does_not_break_the_next_raster_bake(ctx):
+    """moderngl binds the last-bound framebuffer again after making a new one. A Renderer
+    released while its framebuffer was bound (every render), or a caller's framebuffer released
+    while bound, made the next raster voxelisation on the context fail with
+    GL_INVALID_OPERATION: a soak found it, in whichever test baked next (random order)."""
+    mesh = aogpu.load_mesh(mesh_path("spot"))
+    want = aogpu.bake(mesh, 8, context=ctx, voxelize_method="raster")
+    with Renderer((8, 8), ctx) as r:
+        r.render(Scene([SceneObject(mesh, want)], Camera.orbit((0, 0, 0), 1.0, 30.0, 20.0)))
+    assert np.array_equal(aogpu.bake(mesh, 8, context=ctx, voxelize_method="raster").data, want.data)
+    ctx.make_current()
+    stale = ctx.gl.empty_framebuffer((4, 4))
+    stale.use()
+    stale.release()
+    assert np.array_equal(aogpu.bake(mesh, 8, context=ctx, voxelize_method="raster").data, want.data)
+    with Renderer((8, 8), ctx):  # making one is safe too
+        pass

@@ -118,6 +118,7 @@ class Context:
             )
         self = cls.__new__(cls)
         self.gl, self._loader, self._owns_gl = gl, None, False
+        self._default_fbo = None
         self.backend = "window"
         self.creation_seconds = 0.0
         self._programs = {}

@@ -58,6 +58,9 @@ class Renderer:
         gl = self.ctx.gl
         self._color = gl.texture(self.size, 4, dtype="f4")
         self._depth = gl.depth_renderbuffer(self.size)
+        # moderngl binds the last-bound framebuffer again after making one; if its owner
+        # released it while bound, that is GL_INVALID_OPERATION on a shared context.
+        self.ctx.unbind_framebuffer()
         self.fbo = gl.framebuffer(color_attachments=[self._color], depth_attachment=self._depth)
         self._meshes: dict[str, tuple] = {}
         self._textures: dict[str, moderngl.Texture3D] = {}
@@ -275,6 +278,7 @@ class Renderer:
             tex.release()
         if self._ground is not None:
             self._ground[0].release()
+        self.ctx.unbind_framebuffer()  # a bound framebuffer, released, breaks the next one made
         self.fbo.release()
         self._color.release()
         self._depth.release()
