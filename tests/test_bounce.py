@@ -412,6 +412,11 @@ def test_bounce_ground_truth_is_cached_and_the_bench_prints_its_table(tmp_path, 
     text = to_markdown(rows, renderer, 8, 50, 32, 0.5)
     assert renderer in text and "| spot |" in text and "sphere" in text
     assert rows[0]["no_bounce"] > 0 and rows[0]["zero_bounce_only"] > rows[0]["truth_noise"]
+    assert "(sweep propagation)" in text
+    solid, _ = run([shared_meshes / "spot.obj"], resolution=8, receivers=50, rays=32, use_cache=False,
+                   propagation="solid-angle")  # the AO term of the other propagation, both sides
+    assert solid[0]["ao_rmse"] != rows[0]["ao_rmse"] and solid[0]["truth_bounce_mean"] == rows[0]["truth_bounce_mean"]
+    assert "(solid-angle propagation)" in to_markdown(solid, renderer, 8, 50, 32, 0.5, propagation="solid-angle")
 
 
 # -- the renderer: --bounce and Renderer(bounce=True) ---------------------------------------------

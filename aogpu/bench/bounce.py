@@ -29,6 +29,7 @@ from .. import evaluate
 from ..bake import bake
 from ..errors import MeshError
 from ..gl.context import Context
+from ..grid import PROPAGATIONS
 from ..groundtruth import MESH_UP, bounce_ground_truth, parse_up
 from ..mesh import DEFAULT_ALBEDO, load_mesh
 from ..render.scene import Lights
@@ -64,8 +65,10 @@ def scene_lights(key_scale: float = 1.0, key_elevation: Optional[float] = None) 
 
 def run(meshes: Sequence[Path], resolution: int = 32, receivers: int = 1000, rays: int = 512,
         albedo: float = DEFAULT_ALBEDO[0], context: Optional[Context] = None, use_cache: bool = True,
-        ups: Optional[dict] = None, lights: Optional[Lights] = None) -> tuple[list[dict], str]:
-    """One row per mesh (dict of the measured numbers) and the GL_RENDERER used."""
+        ups: Optional[dict] = None, lights: Optional[Lights] = None,
+        propagation: str = "sweep") -> tuple[list[dict], str]:
+    """One row per mesh (dict of the measured numbers) and the GL_RENDERER used; the volumes
+    are baked with ``propagation`` (``BakeOptions.propagation``), the AO term both sides use."""
     ctx = context or Context()
     lights = lights or Lights()
     e_sky = float(np.mean(lights.ambient))
@@ -80,7 +83,7 @@ def run(meshes: Sequence[Path], resolution: int = 32, receivers: int = 1000, ray
         start = time.perf_counter()
         truth, cached = bounce_ground_truth(mesh, up, light, receivers, rays, use_cache=use_cache)
         truth_s = time.perf_counter() - start
-        volume = bake(mesh, resolution, albedo=(albedo,) * 3, context=ctx)
+        volume = bake(mesh, resolution, albedo=(albedo,) * 3, propagation=propagation, context=ctx)
         p, n, up_v = truth.points, truth.normals, parse_up(up)
         occ = evaluate.volume_occlusion(volume.data, volume.bounds, p, n)
         want = truth.indirect(albedo, e_sun, e_sky)
@@ -106,11 +109,11 @@ def run(meshes: Sequence[Path], resolution: int = 32, receivers: int = 1000, ray
 
 
 def to_markdown(rows: list[dict], renderer: str, resolution: int, receivers: int, rays: int,
-                albedo: float, lights: Optional[Lights] = None) -> str:
+                albedo: float, lights: Optional[Lights] = None, propagation: str = "sweep") -> str:
     lights = lights or Lights()
     elevation = np.degrees(np.arcsin(lights.direction()[1]))
     lines = [f"GL_RENDERER: {renderer}",
-             f"{resolution}^3 volumes, {receivers} ground receivers x {rays} rays (+4 sky rays per hit), "
+             f"{resolution}^3 volumes ({propagation} propagation), {receivers} ground receivers x {rays} rays (+4 sky rays per hit), "
              f"albedo {albedo:g}, sky {np.mean(lights.ambient):.3f}, key {np.mean(lights.key_color):.3f} "
              f"at {elevation:.0f} deg elevation", "",
              "Ground's indirect irradiance, RMSE against the truth (ratio to no bounce; goal <= 0.5):", "",
@@ -153,14 +156,17 @@ def main(argv: Optional[Sequence[str]] = None, default_meshes: Optional[Path] = 
     parser.add_argument("--key-elevation", type=float, default=None,
                         help="key light elevation in degrees (default the renderer's, 53)")
     parser.add_argument("--no-cache", action="store_true", help="recompute the ground truth")
+    parser.add_argument("--propagation", choices=PROPAGATIONS, default="sweep",
+                        help="the bake's propagation, which gives the AO term on both sides (default sweep)")
     args = parser.parse_args(argv)
     if not args.key_scale > 0 or (args.key_elevation is not None and not 0 < args.key_elevation < 90):
         parser.error("--key-scale must be > 0 and --key-elevation within (0, 90) degrees")
     lights = scene_lights(args.key_scale, args.key_elevation)
     folder = Path(args.meshes) if args.meshes else (default_meshes or Path("../shared/meshes"))
     rows, renderer = run(find_meshes(folder, args.mesh), args.resolution, args.receivers, args.rays,
-                         args.albedo, use_cache=not args.no_cache, lights=lights)
-    print(to_markdown(rows, renderer, args.resolution, args.receivers, args.rays, args.albedo, lights))
+                         args.albedo, use_cache=not args.no_cache, lights=lights, propagation=args.propagation)
+    print(to_markdown(rows, renderer, args.resolution, args.receivers, args.rays, args.albedo, lights,
+                      args.propagation))
     return 0
 
 
