@@ -30,6 +30,7 @@ import numpy as np
 
 from .errors import GridError
 from .gl.context import Context
+from .gl.scan import exclusive_scan
 from .grid import VOXELIZE_METHODS, Grid, N_OCTANTS
 from .mesh import Mesh
 
@@ -40,6 +41,13 @@ MAX_GRID_COORDINATE = float(2**24)
 #: Up to this many (triangle, column) pairs the columns voxeliser gets a per-pair triangle
 #: index (4 bytes a pair, 64 MiB at most) instead of a binary search per invocation.
 MAX_INDEXED_PAIRS = 2**24
+
+#: Where the columns layout's triangle setup runs: ``"gpu"`` (compute passes; only the
+#: grid-space vertices, the indices and the normals go up) or ``"host"`` (numpy). Both give
+#: the same buffers, byte for byte.
+SETUPS = ("gpu", "host")
+
+_MAX_GROUPS_X = 65535
 
 
 @dataclass
@@ -175,19 +183,47 @@ def occupied_box(grid: Grid, mesh: Mesh) -> np.ndarray:
     return cell_box(grid, corners[0], corners[1])
 
 
-def upload(ctx: Context, grid: Grid, mesh: Mesh, method: str = "raster") -> MeshUpload:
-    """Put the mesh on the GPU for ``method``; the CPU work here is O(faces) numpy."""
+def choose_setup(ctx: Context, setup: str | None = None) -> str:
+    """``setup``, else ``$AOGPU_SETUP``, else ``"host"`` on CPU devices and ``"gpu"`` on GPUs.
+    On llvmpipe the compute passes cost about 3x the numpy setup (bunny at 32^3: 48 against
+    15 ms), because there the "GPU" is the same CPU, running gathers and a binary search per
+    pair lane by lane."""
+    chosen = setup or os.environ.get("AOGPU_SETUP") or ("host" if ctx.is_software else "gpu")
+    if chosen not in SETUPS:
+        raise GridError(f"unknown triangle setup {chosen!r}; choose one of {', '.join(SETUPS)}")
+    return chosen
+
+
+def upload(ctx: Context, grid: Grid, mesh: Mesh, method: str = "raster", setup: str | None = None) -> MeshUpload:
+    """Put the mesh on the GPU for ``method``. The ``"columns"`` layout (per-triangle records,
+    the prefix sum of their column pairs and a per-pair triangle index) is built where
+    :func:`choose_setup` says: by compute passes (host work O(vertices) plus two casts of the
+    face arrays) or in numpy (O(faces)); the buffers are the same."""
+    setup = choose_setup(ctx, setup)
     ctx.make_current()
     gl = ctx.gl
     verts = grid_vertices(grid, mesh)
-    normals64 = face_normals(mesh)
-    normals = normals64.astype(np.float32)
     if method == "raster":
         return MeshUpload(method, len(mesh.faces), {
             "vbo": gl.buffer(verts.tobytes()),
             "ibo": gl.buffer(mesh.faces.astype(np.uint32).tobytes()),
-            "normals": gl.buffer(normals.tobytes()),
+            "normals": gl.buffer(face_normals(mesh).astype(np.float32).tobytes()),
         })
+    if setup == "gpu" and _pairs_fit_uint32(grid, len(mesh.faces)):
+        return _setup_on_gpu(ctx, grid, mesh, verts)
+    return _setup_on_host(ctx, grid, mesh, verts)
+
+
+def _pairs_fit_uint32(grid: Grid, n_faces: int) -> bool:
+    # The GPU's prefix sum is uint32: safe when even every triangle at its largest possible
+    # column count would fit; beyond that the host setup counts in int64 and refuses cleanly.
+    a, b = sorted(grid.resolution)[1:]
+    return n_faces * a * b < 2**32
+
+
+def _setup_on_host(ctx: Context, grid: Grid, mesh: Mesh, verts: np.ndarray) -> MeshUpload:
+    gl = ctx.gl
+    normals64 = face_normals(mesh)
     tri = np.take(verts, mesh.faces, axis=0)  # fancy indexing with a 2D index is ~10x slower
     axis, first, count = column_pairs(grid, tri, normals64)
     per_tri = count[:, 0] * count[:, 1]
@@ -197,7 +233,7 @@ def upload(ctx: Context, grid: Grid, mesh: Mesh, method: str = "raster") -> Mesh
         raise GridError(f"{start[-1]} triangle/column pairs exceed 2^32; lower the resolution")
     packed = np.empty((len(tri), 4, 4), dtype=np.float32)
     packed[:, :3, :3] = tri
-    packed[:, 3, :3] = normals
+    packed[:, 3, :3] = normals64
     packed[:, 0, 3] = axis
     packed[:, 1, 3] = first[:, 0]
     packed[:, 2, 3] = first[:, 1]
@@ -208,7 +244,52 @@ def upload(ctx: Context, grid: Grid, mesh: Mesh, method: str = "raster") -> Mesh
     }
     if 0 < start[-1] <= MAX_INDEXED_PAIRS:
         buffers["pair_triangle"] = gl.buffer(np.repeat(np.arange(len(tri), dtype=np.uint32), per_tri).tobytes())
-    return MeshUpload(method, len(mesh.faces), buffers, n_pairs=int(start[-1]))
+    return MeshUpload("columns", len(mesh.faces), buffers, n_pairs=int(start[-1]))
+
+
+def _setup_on_gpu(ctx: Context, grid: Grid, mesh: Mesh, verts: np.ndarray) -> MeshUpload:
+    gl = ctx.gl
+    n_faces = len(mesh.faces)
+    inputs = [gl.buffer(verts.tobytes()), gl.buffer(mesh.faces.astype(np.uint32).tobytes()),
+              gl.buffer(face_normals(mesh).astype(np.float32).tobytes())]
+    buffers = {"triangles": gl.buffer(reserve=64 * n_faces), "pair_start": gl.buffer(reserve=4 * (n_faces + 1))}
+    try:
+        # 1. Per triangle: its record and its number of column pairs (one more slot, 0).
+        shader = ctx.compute("bake/setup_triangles.comp")
+        shader["u_res"].value = grid.resolution
+        shader["u_faces"].value = n_faces
+        shader["u_cell"].value = tuple(float(c) for c in grid.cell_size)
+        for binding, buf in enumerate(inputs + [buffers["triangles"], buffers["pair_start"]]):
+            buf.bind_to_storage_buffer(binding)
+        _run_1d(shader, n_faces + 1)
+        gl.memory_barrier()
+        # 2. The counts' exclusive prefix sum: pair_start, whose last entry is the total.
+        exclusive_scan(ctx, buffers["pair_start"], n_faces + 1)
+        n_pairs = int(np.frombuffer(buffers["pair_start"].read(4, offset=4 * n_faces), dtype=np.uint32)[0])
+        # 3. The per-pair triangle index.
+        if 0 < n_pairs <= MAX_INDEXED_PAIRS:
+            buffers["pair_triangle"] = gl.buffer(reserve=4 * n_pairs)
+            shader = ctx.compute("bake/setup_pair_index.comp")
+            shader["u_pairs"].value = n_pairs
+            shader["u_triangles"].value = n_faces
+            buffers["pair_start"].bind_to_storage_buffer(3)
+            buffers["pair_triangle"].bind_to_storage_buffer(4)
+            _run_1d(shader, n_pairs)
+            gl.memory_barrier()
+    except BaseException:
+        for buf in buffers.values():
+            buf.release()
+        raise
+    finally:
+        for buf in inputs:
+            buf.release()
+    return MeshUpload("columns", n_faces, buffers, n_pairs=n_pairs)
+
+
+def _run_1d(shader: moderngl.ComputeShader, invocations: int, local: int = 64) -> None:
+    groups = (invocations + local - 1) // local
+    gx = min(groups, _MAX_GROUPS_X)
+    shader.run(gx, (groups + gx - 1) // gx, 1)
 
 
 def voxelize(ctx: Context, grid: Grid, mesh_gpu: MeshUpload, two_sided: bool = False,
@@ -257,8 +338,6 @@ def _voxelize_raster(ctx: Context, grid: Grid, mesh_gpu: MeshUpload, defines: di
         vao.release()
         fbo.release()
 
-
-_MAX_GROUPS_X = 65535
 
 
 def _voxelize_columns(ctx: Context, grid: Grid, mesh_gpu: MeshUpload, defines: dict) -> None:

@@ -32,6 +32,7 @@ def test_bench_stages(tmp_path):
     assert r.returncode == 0, r.stderr
     assert "| spot | 5856 | 8³ |" in r.stdout and "first compilation" in r.stdout
     assert "| prepare |" in r.stdout and "| prepared Mesh |" in r.stdout and "`aogpu bake spot.obj -r 8" in r.stdout
+    assert "| gpu setup | host setup | gpu / host |" in r.stdout and "this device's default: host" in r.stdout
 
 
 def test_bench_speed_missing_mesh_is_one_line(tmp_path):

@@ -23,8 +23,9 @@ from aogpu.grid import COMBINE_MODES, DIRECTION_EPSILON, OCTANT_SIGNS, Grid
 from aogpu.mesh import load_mesh
 from aogpu.sweep import SWEEP_METHODS
 from aogpu.sweep import choose_method as choose_sweep
-from aogpu.voxelize import (VOXELIZE_METHODS, choose_method, face_normals, grid_vertices, occupied_box,
-                            read_covered, read_seeds, upload, voxelize)
+from aogpu.gl.scan import SCAN_BLOCK, exclusive_scan
+from aogpu.voxelize import (SETUPS, VOXELIZE_METHODS, choose_method, choose_setup, face_normals, grid_vertices,
+                            occupied_box, read_covered, read_seeds, upload, voxelize)
 from conftest import MESH_NAMES, mesh_path
 from robust_helpers import gpu_sweep
 
@@ -150,6 +151,78 @@ def test_voxelize_method_choice(ctx, monkeypatch):
     assert choose_method(ctx) == "raster"
     with pytest.raises(aogpu.GridError, match="unknown voxelisation method 'splat'"):
         choose_method(ctx, "splat")
+
+
+# -- triangle setup of the columns layout: GPU passes against the numpy setup ----------------
+def _uploads_alike(ctx, grid, mesh) -> int:
+    host, gpu = upload(ctx, grid, mesh, "columns", setup="host"), upload(ctx, grid, mesh, "columns", setup="gpu")
+    try:
+        assert host.n_pairs == gpu.n_pairs and set(host.buffers) == set(gpu.buffers)
+        for name, buf in host.buffers.items():
+            assert buf.read() == gpu.buffers[name].read(), name
+        return host.n_pairs
+    finally:
+        host.release()
+        gpu.release()
+
+
+@pytest.mark.parametrize("name", MESH_NAMES)
+def test_gpu_triangle_setup_matches_the_host_byte_for_byte(ctx, name):
+    mesh = load_mesh(mesh_path(name))
+    for res in (8, (20, 33, 17), 64):
+        assert _uploads_alike(ctx, BakeOptions(resolution=res).grid(mesh), mesh) > 0
+
+
+def test_gpu_triangle_setup_clips_to_the_grid_and_handles_no_pairs(ctx):
+    mesh = load_mesh(mesh_path("teapot"))
+    # Bounds cutting the mesh (first columns clipped at 0, counts clipped at the far side) ...
+    assert _uploads_alike(ctx, Grid.make([[-1.0, 0.5, -1.0], [2.0, 2.5, 1.5]], (20, 13, 17)), mesh) > 0
+    # ... and a grid beside it: no pair at all, so no per-pair index either.
+    far = Grid.make([[50.0, 50.0, 50.0], [51.0, 51.0, 51.0]], (8, 8, 8))
+    assert _uploads_alike(ctx, far, mesh) == 0
+    assert "pair_triangle" not in upload(ctx, far, mesh, "columns", setup="gpu").buffers
+
+
+def test_gpu_triangle_setup_bakes_the_same_volumes(ctx, monkeypatch):
+    mesh = aogpu.load_mesh(mesh_path("fandisk"))  # closed: the distance field's sign pass too
+    want = {}
+    for setup in SETUPS:
+        monkeypatch.setenv("AOGPU_SETUP", setup)
+        want[setup] = [aogpu.bake(mesh, 16, context=ctx, voxelize_method="columns", distance=True),
+                       aogpu.bake(mesh, 16, context=ctx, propagation="solid-angle")]
+    for host, gpu in zip(want["host"], want["gpu"]):
+        assert host.data.tobytes() == gpu.data.tobytes()
+    assert want["host"][0].distance.tobytes() == want["gpu"][0].distance.tobytes()
+
+
+def test_gpu_setup_is_only_used_where_its_uint32_sums_cannot_wrap():
+    from aogpu.voxelize import _pairs_fit_uint32
+
+    grid = Grid.make([[0, 0, 0], [1, 1, 1]], (2048, 4, 2048))  # at most 2048 * 2048 columns a triangle
+    assert _pairs_fit_uint32(grid, 1023) and not _pairs_fit_uint32(grid, 1024)  # 1024 * 2^22 = 2^32
+
+
+def test_setup_choice(ctx, monkeypatch):
+    monkeypatch.delenv("AOGPU_SETUP", raising=False)
+    assert choose_setup(ctx) == ("host" if ctx.is_software else "gpu")
+    assert choose_setup(ctx, "gpu") == "gpu"
+    monkeypatch.setenv("AOGPU_SETUP", "gpu")
+    assert choose_setup(ctx) == "gpu"
+    with pytest.raises(aogpu.GridError, match="unknown triangle setup 'cpu'"):
+        choose_setup(ctx, "cpu")
+
+
+@pytest.mark.parametrize("n", [1, SCAN_BLOCK - 1, SCAN_BLOCK, SCAN_BLOCK + 1, SCAN_BLOCK * SCAN_BLOCK + 3])
+def test_gpu_exclusive_scan_matches_cumsum(ctx, rng, n):
+    values = rng.integers(0, 4096, n, dtype=np.uint32)  # the total stays below 2^32
+    buf = ctx.gl.buffer(values.tobytes())
+    try:
+        exclusive_scan(ctx, buf, n)
+        got = np.frombuffer(buf.read(), dtype=np.uint32)
+    finally:
+        buf.release()
+    want = np.concatenate([[0], np.cumsum(values, dtype=np.uint64)[:-1]]).astype(np.uint32)
+    np.testing.assert_array_equal(got, want)
 
 
 def run_sweep(ctx, seeds: np.ndarray, combine: str, method: str = "rows", occupied=None,

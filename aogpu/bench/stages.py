@@ -22,6 +22,8 @@ from typing import Iterable, Sequence
 from ..bake import STAGES, bake
 from ..gl.context import Context
 from ..mesh import load_mesh
+from ..options import BakeOptions
+from ..voxelize import SETUPS, choose_setup, upload
 
 
 def _cold_start_here(backend: str | None) -> dict:
@@ -115,6 +117,39 @@ def wall_table(meshes: Sequence[Path], resolution: int, repeats: int, ctx: Conte
     return rows
 
 
+def setup_table(meshes: Sequence[Path], resolutions: Iterable[int], repeats: int, ctx: Context) -> list[dict]:
+    """Median wall time (ms, after ``glFinish``) of the columns layout's upload by triangle
+    setup (``aogpu.voxelize.SETUPS``): numpy on the host against the compute passes."""
+    rows = []
+    for path in meshes:
+        mesh = load_mesh(path)
+        for res in resolutions:
+            grid = BakeOptions(resolution=res).grid(mesh)
+            row = {"mesh": mesh.name, "faces": len(mesh.faces), "res": res}
+            for setup in SETUPS:
+                upload(ctx, grid, mesh, "columns", setup=setup).release()  # warm-up: compile
+                times = []
+                for _ in range(repeats):
+                    ctx.gl.finish()
+                    t = time.perf_counter()
+                    kept = upload(ctx, grid, mesh, "columns", setup=setup)
+                    ctx.gl.finish()
+                    times.append(time.perf_counter() - t)
+                    kept.release()
+                row[setup] = statistics.median(times) * 1e3
+            rows.append(row)
+    return rows
+
+
+def format_setup_table(rows: list[dict]) -> str:
+    lines = ["| mesh | faces | res | " + " | ".join(f"{s} setup" for s in SETUPS) + " | gpu / host |",
+             "|---|---|---|" + "---|" * (len(SETUPS) + 1)]
+    for r in rows:
+        lines.append(f"| {r['mesh']} | {r['faces']} | {r['res']}³ | " + " | ".join(f"{r[s]:.2f}" for s in SETUPS)
+                     + f" | {r['gpu'] / r['host']:.2f} |")
+    return "\n".join(lines)
+
+
 def format_wall_table(rows: list[dict]) -> str:
     lines = ["| mesh | faces | res | path | trimesh (again) | prepared Mesh | of which device stages |",
              "|---|---|---|---|---|---|---|"]
@@ -187,6 +222,8 @@ def main(meshes: Sequence[Path], resolutions: Sequence[int], repeats: int, backe
     ctx = Context(backend)
     try:
         walls = wall_table(meshes, list(resolutions)[0], repeats, ctx)
+        setups = setup_table(meshes, resolutions, repeats, ctx)
+        default_setup = choose_setup(ctx)
     finally:
         ctx.release()
     out = [f"GL_RENDERER: {renderer}"]
@@ -199,7 +236,9 @@ def main(meshes: Sequence[Path], resolutions: Sequence[int], repeats: int, backe
     out += [f"hot path: median of {repeats} bakes after one warm-up, ms per stage; min and spread of the total "
             "(the wall time of the bake() call, from the file)", "", format_table(rows), "",
             f"wall time of aogpu.bake(X, {list(resolutions)[0]}) by input, ms (median of {repeats})", "",
-            format_wall_table(walls)]
+            format_wall_table(walls), "",
+            f"triangle setup of the columns layout (upload), ms (median of {repeats}); this device's default: "
+            f"{default_setup}", "", format_setup_table(setups)]
     if processes > 0:
         out += ["", f"whole processes, median of {processes}", "",
                 format_process_table(process_table(meshes, list(resolutions)[0], processes))]

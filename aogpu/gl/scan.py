@@ -1,0 +1,46 @@
+"""An exclusive prefix sum of uint32 on the GPU (``shaders/bake/scan.comp``): blocks of
+1024 elements are scanned in shared memory, their totals scanned the same way, recursively,
+and added back. Its numpy mirror is ``np.cumsum`` shifted by one."""
+
+from __future__ import annotations
+
+import moderngl
+
+from .context import Context
+
+#: Elements one work group scans (``SCAN_THREADS * SCAN_PER_THREAD`` in the shader).
+SCAN_BLOCK = 1024
+_MAX_GROUPS_X = 65535
+
+
+def _run(shader: moderngl.ComputeShader, groups: int) -> None:
+    gx = min(groups, _MAX_GROUPS_X)
+    shader.run(gx, (groups + gx - 1) // gx, 1)
+
+
+def exclusive_scan(ctx: Context, data: moderngl.Buffer, n: int) -> None:
+    """Replace the first ``n`` uint32 of ``data`` by their exclusive prefix sum. The caller
+    keeps the total below 2^32 (the sums wrap silently past it)."""
+    if n <= 0:
+        return
+    gl = ctx.gl
+    blocks = -(-n // SCAN_BLOCK)
+    sums = gl.buffer(reserve=4 * blocks)
+    try:
+        shader = ctx.compute("bake/scan.comp")
+        shader["u_n"].value = n
+        shader["u_mode"].value = 0
+        data.bind_to_storage_buffer(0)
+        sums.bind_to_storage_buffer(1)
+        _run(shader, blocks)
+        gl.memory_barrier()
+        if blocks > 1:
+            exclusive_scan(ctx, sums, blocks)
+            shader["u_n"].value = n
+            shader["u_mode"].value = 1
+            data.bind_to_storage_buffer(0)
+            sums.bind_to_storage_buffer(1)
+            _run(shader, blocks)
+            gl.memory_barrier()
+    finally:
+        sums.release()
