@@ -396,8 +396,10 @@ def test_first_bounce_refuses_bad_settings():
 
 def test_bounce_ground_truth_is_cached_and_the_bench_prints_its_table(tmp_path, shared_meshes):
     from aogpu import groundtruth as gt
+    import aogpu
     from aogpu.bench.bounce import mesh_light, run, to_markdown
     from aogpu.mesh import load_mesh
+    from aogpu.options import BakeOptions
 
     mesh = load_mesh(shared_meshes / "spot.obj")
     light = mesh_light("+y")
@@ -408,15 +410,18 @@ def test_bounce_ground_truth_is_cached_and_the_bench_prints_its_table(tmp_path, 
     points, _ = gt.make_receivers(mesh, "+y", 50)["ground"]
     np.testing.assert_array_equal(first.points, points)       # the accuracy bench's ground receivers
     assert first.occlusion.max() > 0.3 and first.sky.max() > 0.0
-    rows, renderer = run([shared_meshes / "spot.obj"], resolution=8, receivers=50, rays=32, use_cache=False)
-    text = to_markdown(rows, renderer, 8, 50, 32, 0.5)
+    rows, renderer = run([shared_meshes / "spot.obj"], BakeOptions(resolution=8), receivers=50, rays=32,
+                         use_cache=False)
+    text = to_markdown(rows, renderer, BakeOptions(resolution=8), 50, 32)
     assert renderer in text and "| spot |" in text and "sphere" in text
     assert rows[0]["no_bounce"] > 0 and rows[0]["zero_bounce_only"] > rows[0]["truth_noise"]
     assert "(sweep propagation)" in text
-    solid, _ = run([shared_meshes / "spot.obj"], resolution=8, receivers=50, rays=32, use_cache=False,
-                   propagation="solid-angle")  # the AO term of the other propagation, both sides
+    solid_angle = BakeOptions(resolution=8, propagation="solid-angle")  # the AO term both sides use
+    solid, _ = run([shared_meshes / "spot.obj"], solid_angle, receivers=50, rays=32, use_cache=False)
     assert solid[0]["ao_rmse"] != rows[0]["ao_rmse"] and solid[0]["truth_bounce_mean"] == rows[0]["truth_bounce_mean"]
-    assert "(solid-angle propagation)" in to_markdown(solid, renderer, 8, 50, 32, 0.5, propagation="solid-angle")
+    assert "(solid-angle propagation)" in to_markdown(solid, renderer, solid_angle, 50, 32)
+    with pytest.raises(aogpu.MeshError, match="grey albedo"):
+        run([shared_meshes / "spot.obj"], BakeOptions(resolution=8, albedo=(0.9, 0.1, 0.1)))
 
 
 # -- the renderer: --bounce and Renderer(bounce=True) ---------------------------------------------

@@ -32,6 +32,7 @@ from ..gl.context import Context
 from ..grid import PROPAGATIONS
 from ..groundtruth import MESH_UP, bounce_ground_truth, parse_up
 from ..mesh import DEFAULT_ALBEDO, load_mesh
+from ..options import BakeOptions
 from ..render.scene import Lights
 from ..render.transforms import up_rotation
 from .accuracy import find_meshes
@@ -63,12 +64,22 @@ def scene_lights(key_scale: float = 1.0, key_elevation: Optional[float] = None) 
                   key_direction=tuple(direction))
 
 
-def run(meshes: Sequence[Path], resolution: int = 32, receivers: int = 1000, rays: int = 512,
-        albedo: float = DEFAULT_ALBEDO[0], context: Optional[Context] = None, use_cache: bool = True,
-        ups: Optional[dict] = None, lights: Optional[Lights] = None,
-        propagation: str = "sweep") -> tuple[list[dict], str]:
-    """One row per mesh (dict of the measured numbers) and the GL_RENDERER used; the volumes
-    are baked with ``propagation`` (``BakeOptions.propagation``), the AO term both sides use."""
+def grey_albedo(options: BakeOptions) -> float:
+    """The bench's model albedo: ``options.albedo``, which must be grey (None: the default)."""
+    colour = options.albedo if options.albedo is not None else DEFAULT_ALBEDO
+    if len(set(float(c) for c in colour)) != 1:
+        raise MeshError(f"the bounce benchmark needs a grey albedo, got {tuple(colour)}")
+    return float(colour[0])
+
+
+def run(meshes: Sequence[Path], options: BakeOptions = BakeOptions(resolution=32), receivers: int = 1000,
+        rays: int = 512, context: Optional[Context] = None, use_cache: bool = True,
+        ups: Optional[dict] = None, lights: Optional[Lights] = None) -> tuple[list[dict], str]:
+    """One row per mesh (dict of the measured numbers) and the GL_RENDERER used. The volumes
+    are baked with ``options`` (resolution, propagation: the AO term both sides use; a grey
+    albedo, the model's in the truth too)."""
+    albedo = grey_albedo(options)
+    options = BakeOptions.resolve(options, albedo=(albedo,) * 3)
     ctx = context or Context()
     lights = lights or Lights()
     e_sky = float(np.mean(lights.ambient))
@@ -83,7 +94,7 @@ def run(meshes: Sequence[Path], resolution: int = 32, receivers: int = 1000, ray
         start = time.perf_counter()
         truth, cached = bounce_ground_truth(mesh, up, light, receivers, rays, use_cache=use_cache)
         truth_s = time.perf_counter() - start
-        volume = bake(mesh, resolution, albedo=(albedo,) * 3, propagation=propagation, context=ctx)
+        volume = bake(mesh, options, context=ctx)
         p, n, up_v = truth.points, truth.normals, parse_up(up)
         occ = evaluate.volume_occlusion(volume.data, volume.bounds, p, n)
         want = truth.indirect(albedo, e_sun, e_sky)
@@ -108,12 +119,13 @@ def run(meshes: Sequence[Path], resolution: int = 32, receivers: int = 1000, ray
     return rows, ctx.renderer
 
 
-def to_markdown(rows: list[dict], renderer: str, resolution: int, receivers: int, rays: int,
-                albedo: float, lights: Optional[Lights] = None, propagation: str = "sweep") -> str:
+def to_markdown(rows: list[dict], renderer: str, options: BakeOptions, receivers: int, rays: int,
+                lights: Optional[Lights] = None) -> str:
     lights = lights or Lights()
+    albedo = grey_albedo(options)
     elevation = np.degrees(np.arcsin(lights.direction()[1]))
     lines = [f"GL_RENDERER: {renderer}",
-             f"{resolution}^3 volumes ({propagation} propagation), {receivers} ground receivers x {rays} rays (+4 sky rays per hit), "
+             f"{options.resolution}^3 volumes ({options.propagation} propagation), {receivers} ground receivers x {rays} rays (+4 sky rays per hit), "
              f"albedo {albedo:g}, sky {np.mean(lights.ambient):.3f}, key {np.mean(lights.key_color):.3f} "
              f"at {elevation:.0f} deg elevation", "",
              "Ground's indirect irradiance, RMSE against the truth (ratio to no bounce; goal <= 0.5):", "",
@@ -163,10 +175,10 @@ def main(argv: Optional[Sequence[str]] = None, default_meshes: Optional[Path] = 
         parser.error("--key-scale must be > 0 and --key-elevation within (0, 90) degrees")
     lights = scene_lights(args.key_scale, args.key_elevation)
     folder = Path(args.meshes) if args.meshes else (default_meshes or Path("../shared/meshes"))
-    rows, renderer = run(find_meshes(folder, args.mesh), args.resolution, args.receivers, args.rays,
-                         args.albedo, use_cache=not args.no_cache, lights=lights, propagation=args.propagation)
-    print(to_markdown(rows, renderer, args.resolution, args.receivers, args.rays, args.albedo, lights,
-                      args.propagation))
+    options = BakeOptions(resolution=args.resolution, albedo=(args.albedo,) * 3, propagation=args.propagation)
+    rows, renderer = run(find_meshes(folder, args.mesh), options, args.receivers, args.rays,
+                         use_cache=not args.no_cache, lights=lights)
+    print(to_markdown(rows, renderer, options, args.receivers, args.rays, lights))
     return 0
 
 
