@@ -29,11 +29,17 @@ def ctx():
 
 @pytest.fixture(autouse=True)
 def _no_gl_state_left_behind(request):
-    """A test that leaves the shared context broken fails itself, not whichever test meets the
-    damage next (a failure that moves with the test order). Checked after every test that used
-    ``ctx``: no GL error pending, and no released framebuffer still bound. moderngl remembers
-    the bound framebuffer and binds it again after making the next one; when that one was
-    released, the next raster bake on the context failed with GL_INVALID_OPERATION."""
+    """Tests that use the shared context ``ctx`` start with it current and must leave it sound.
+
+    Before: a test that released its own context leaves none current, and GL calls a later test
+    makes straight through ``ctx.gl`` (``ctx.gl.buffer(...)``) then go nowhere: the buffer is
+    not one of ``ctx``'s, and binding it failed with GL_INVALID_OPERATION, in whichever test came
+    next (a soak found it in random order). After: the test fails itself if it left a GL error
+    pending or a released framebuffer bound. moderngl remembers the bound framebuffer and binds
+    it again after making the next one; when that one was released, the next raster bake on
+    the context failed with GL_INVALID_OPERATION (another soak finding)."""
+    if "ctx" in request.fixturenames:
+        request.getfixturevalue("ctx").make_current()
     yield
     if "ctx" not in request.fixturenames:
         return
