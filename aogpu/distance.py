@@ -26,12 +26,12 @@ import moderngl
 import numpy as np
 
 from .gl.context import Context
+from .gl.dispatch import groups_for
 from .grid import Grid, N_OCTANTS
 from .mesh import Mesh
 from .sweep import _local_size, diagonal_chunks
 from .voxelize import MeshUpload, grid_vertices
 
-_MAX_GROUPS_X = 65535
 _NO_TRIANGLE = 0xFFFFFFFF
 
 
@@ -142,9 +142,7 @@ def _set_metric(shader: moderngl.ComputeShader, grid: Grid) -> None:
 
 
 def _run_pairs(shader: moderngl.ComputeShader, n_pairs: int) -> None:
-    groups = (n_pairs + 63) // 64
-    gx = min(groups, _MAX_GROUPS_X)
-    shader.run(gx, (groups + gx - 1) // gx, 1)
+    shader.run(*groups_for(n_pairs))
 
 
 def distance(ctx: Context, grid: Grid, columns: MeshUpload, covered: moderngl.Buffer, upload: DistanceUpload,

@@ -8,7 +8,7 @@ import moderngl
 import numpy as np
 
 from .evaluate import BOUNCE_LOBES, FORM_FACTORS
-from .encode import dispatch_2d
+from .gl.dispatch import dispatch_2d
 from .gl.context import Context
 
 

@@ -13,6 +13,7 @@ import moderngl
 import numpy as np
 
 from .gl.context import Context
+from .gl.dispatch import groups_for
 from .grid import PROPAGATIONS, Grid  # noqa: F401  (PROPAGATIONS re-exported)
 from .solid_angle import FAR, FIXED_SCALE, NEAR, REG, VEC4_PER_CELL, block_table, level_shapes, top_taps
 from .voxelize import MeshUpload
@@ -41,9 +42,7 @@ def area_sums(ctx: Context, grid: Grid, mesh_gpu: MeshUpload, two_sided: bool = 
         mesh_gpu.buffers["triangles"].bind_to_storage_buffer(2)
         mesh_gpu.buffers["pair_start"].bind_to_storage_buffer(3)
         sums.bind_to_storage_buffer(0)
-        groups = (mesh_gpu.n_pairs + 63) // 64
-        gx = min(groups, 65535)
-        shader.run(gx, (groups + gx - 1) // gx, 1)
+        shader.run(*groups_for(mesh_gpu.n_pairs))
         ctx.gl.memory_barrier()
     return sums
 

@@ -30,6 +30,7 @@ import numpy as np
 
 from .errors import GridError
 from .gl.context import Context
+from .gl.dispatch import groups_for
 from .gl.scan import exclusive_scan
 from .grid import VOXELIZE_METHODS, Grid, N_OCTANTS
 from .mesh import Mesh
@@ -46,8 +47,6 @@ MAX_INDEXED_PAIRS = 2**24
 #: grid-space vertices, the indices and the normals go up) or ``"host"`` (numpy). Both give
 #: the same buffers, byte for byte.
 SETUPS = ("gpu", "host")
-
-_MAX_GROUPS_X = 65535
 
 
 @dataclass
@@ -199,7 +198,6 @@ def upload(ctx: Context, grid: Grid, mesh: Mesh, method: str = "raster", setup: 
     the prefix sum of their column pairs and a per-pair triangle index) is built where
     :func:`choose_setup` says: by compute passes (host work O(vertices) plus two casts of the
     face arrays) or in numpy (O(faces)); the buffers are the same."""
-    setup = choose_setup(ctx, setup)
     ctx.make_current()
     gl = ctx.gl
     verts = grid_vertices(grid, mesh)
@@ -209,7 +207,7 @@ def upload(ctx: Context, grid: Grid, mesh: Mesh, method: str = "raster", setup: 
             "ibo": gl.buffer(mesh.faces.astype(np.uint32).tobytes()),
             "normals": gl.buffer(face_normals(mesh).astype(np.float32).tobytes()),
         })
-    if setup == "gpu" and _pairs_fit_uint32(grid, len(mesh.faces)):
+    if choose_setup(ctx, setup) == "gpu" and _pairs_fit_uint32(grid, len(mesh.faces)):
         return _setup_on_gpu(ctx, grid, mesh, verts)
     return _setup_on_host(ctx, grid, mesh, verts)
 
@@ -261,7 +259,7 @@ def _setup_on_gpu(ctx: Context, grid: Grid, mesh: Mesh, verts: np.ndarray) -> Me
         shader["u_cell"].value = tuple(float(c) for c in grid.cell_size)
         for binding, buf in enumerate(inputs + [buffers["triangles"], buffers["pair_start"]]):
             buf.bind_to_storage_buffer(binding)
-        _run_1d(shader, n_faces + 1)
+        shader.run(*groups_for(n_faces + 1))
         gl.memory_barrier()
         # 2. The counts' exclusive prefix sum: pair_start, whose last entry is the total.
         exclusive_scan(ctx, buffers["pair_start"], n_faces + 1)
@@ -274,7 +272,7 @@ def _setup_on_gpu(ctx: Context, grid: Grid, mesh: Mesh, verts: np.ndarray) -> Me
             shader["u_triangles"].value = n_faces
             buffers["pair_start"].bind_to_storage_buffer(3)
             buffers["pair_triangle"].bind_to_storage_buffer(4)
-            _run_1d(shader, n_pairs)
+            shader.run(*groups_for(n_pairs))
             gl.memory_barrier()
     except BaseException:
         for buf in buffers.values():
@@ -284,12 +282,6 @@ def _setup_on_gpu(ctx: Context, grid: Grid, mesh: Mesh, verts: np.ndarray) -> Me
         for buf in inputs:
             buf.release()
     return MeshUpload("columns", n_faces, buffers, n_pairs=n_pairs)
-
-
-def _run_1d(shader: moderngl.ComputeShader, invocations: int, local: int = 64) -> None:
-    groups = (invocations + local - 1) // local
-    gx = min(groups, _MAX_GROUPS_X)
-    shader.run(gx, (groups + gx - 1) // gx, 1)
 
 
 def voxelize(ctx: Context, grid: Grid, mesh_gpu: MeshUpload, two_sided: bool = False,
@@ -353,9 +345,7 @@ def _voxelize_columns(ctx: Context, grid: Grid, mesh_gpu: MeshUpload, defines: d
         mesh_gpu.buffers["pair_triangle"].bind_to_storage_buffer(4)
     else:
         shader["u_triangles"].value = mesh_gpu.n_faces
-    groups = (mesh_gpu.n_pairs + 63) // 64
-    gx = min(groups, _MAX_GROUPS_X)
-    shader.run(gx, (groups + gx - 1) // gx, 1)
+    shader.run(*groups_for(mesh_gpu.n_pairs))
 
 
 def clear_box(ctx: Context, grid: Grid, coverage: Coverage, box: np.ndarray) -> None:

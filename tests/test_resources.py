@@ -302,7 +302,7 @@ def test_gl_errors_in_a_stage_raise_and_release(ctx, monkeypatch):
 
 @pytest.mark.parametrize("groups", [1, 65535, 65536, 262144, 2048**3 // 64])
 def test_dispatch_2d_stays_within_the_group_limit(groups):
-    from aogpu.encode import dispatch_2d
+    from aogpu.gl.dispatch import dispatch_2d
 
     x, y, z = dispatch_2d(groups)
     assert max(x, y) <= 65535 and z == 1 and x * y >= groups and x * (y - 1) < groups

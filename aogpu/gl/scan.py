@@ -7,15 +7,10 @@ from __future__ import annotations
 import moderngl
 
 from .context import Context
+from .dispatch import dispatch_2d
 
 #: Elements one work group scans (``SCAN_THREADS * SCAN_PER_THREAD`` in the shader).
 SCAN_BLOCK = 1024
-_MAX_GROUPS_X = 65535
-
-
-def _run(shader: moderngl.ComputeShader, groups: int) -> None:
-    gx = min(groups, _MAX_GROUPS_X)
-    shader.run(gx, (groups + gx - 1) // gx, 1)
 
 
 def exclusive_scan(ctx: Context, data: moderngl.Buffer, n: int) -> None:
@@ -32,7 +27,7 @@ def exclusive_scan(ctx: Context, data: moderngl.Buffer, n: int) -> None:
         shader["u_mode"].value = 0
         data.bind_to_storage_buffer(0)
         sums.bind_to_storage_buffer(1)
-        _run(shader, blocks)
+        shader.run(*dispatch_2d(blocks))
         gl.memory_barrier()
         if blocks > 1:
             exclusive_scan(ctx, sums, blocks)
@@ -40,7 +35,7 @@ def exclusive_scan(ctx: Context, data: moderngl.Buffer, n: int) -> None:
             shader["u_mode"].value = 1
             data.bind_to_storage_buffer(0)
             sums.bind_to_storage_buffer(1)
-            _run(shader, blocks)
+            shader.run(*dispatch_2d(blocks))
             gl.memory_barrier()
     finally:
         sums.release()

@@ -1,5 +1,5 @@
 #version 430
-// Exclusive prefix sum of uint, in place, by blocks of SCAN_BLOCK elements (aogpu.scan):
+// Exclusive prefix sum of uint, in place, by blocks of SCAN_THREADS * SCAN_PER_THREAD elements (aogpu/gl/scan.py):
 // u_mode 0 scans each block and writes its total to sums[block]; after the totals are
 // scanned the same way, u_mode 1 adds sums[block] to every element of the block.
 // The caller keeps every sum below 2^32.
