@@ -184,12 +184,19 @@ def test_gpu_triangle_setup_clips_to_the_grid_and_handles_no_pairs(ctx):
 
 
 def test_gpu_triangle_setup_bakes_the_same_volumes(ctx, monkeypatch):
-    mesh = aogpu.load_mesh(mesh_path("fandisk"))  # closed: the distance field's sign pass too
-    want = {}
+    import aogpu.voxelize as vox
+
+    path = mesh_path("fandisk")  # closed: the distance field's sign pass too; a path keeps no upload
+    want, ran = {}, []
+    for name in ("_setup_on_gpu", "_setup_on_host"):
+        real = getattr(vox, name)
+        monkeypatch.setattr(vox, name, lambda *a, _real=real, _name=name: ran.append(_name) or _real(*a))
     for setup in SETUPS:
         monkeypatch.setenv("AOGPU_SETUP", setup)
-        want[setup] = [aogpu.bake(mesh, 16, context=ctx, voxelize_method="columns", distance=True),
-                       aogpu.bake(mesh, 16, context=ctx, propagation="solid-angle")]
+        ran.clear()
+        want[setup] = [aogpu.bake(path, 16, context=ctx, voxelize_method="columns", distance=True),
+                       aogpu.bake(path, 16, context=ctx, propagation="solid-angle")]
+        assert ran == [f"_setup_on_{setup}"] * 2  # each bake built its layout where it was told
     for host, gpu in zip(want["host"], want["gpu"]):
         assert host.data.tobytes() == gpu.data.tobytes()
     assert want["host"][0].distance.tobytes() == want["gpu"][0].distance.tobytes()
