@@ -440,23 +440,29 @@ def test_bounce_key_matches_the_offscreen_renderer_and_changes_the_frame(viewer,
 
 def test_shadow_key_rebakes_with_distance_and_matches_the_offscreen_renderer(viewer, ctx, plant_state):
     s = plant_state
+    original = s.settings
     without = _frame(viewer, s)
-    s.toggle_shadows()
     try:
-        assert s.needs_bake and s.settings.distance    # the fields come from a bake
-        s.process()
-        assert all(o.volume.distance is not None for o in s.objects)
-        assert "shadows" in s.status_lines(0.01)[0]
-        frame = _frame(viewer, s)
-        ctx.make_current()
-        with Renderer(SIZE, ctx) as r:
-            ref = to_uint8(r.render(s.scene(), ao=s.ao, form_factor=s.form_factor, shadows=True))
-    finally:
         s.toggle_shadows()
-    assert not s.needs_bake                              # off: the fields stay, no re-bake
-    assert np.abs(_frame(viewer, s).astype(int) - without.astype(int)).max() <= 1
-    assert np.abs(frame.astype(int) - ref.astype(int)).max() <= 1
-    darker = (without.astype(int) - frame.astype(int)).sum(axis=2) > 6
-    assert darker.mean() > 0.002                         # the plant's shadow on the ground
-    assert (frame.astype(int) <= without.astype(int) + 1).all()   # a shadow only takes light away
-    assert any(k == "U" for k, _ in KEY_HELP)
+        try:
+            assert s.needs_bake and s.settings.distance    # the fields come from a bake
+            s.process()
+            assert all(o.volume.distance is not None for o in s.objects)
+            assert "shadows" in s.status_lines(0.01)[0]
+            frame = _frame(viewer, s)
+            ctx.make_current()
+            with Renderer(SIZE, ctx) as r:
+                ref = to_uint8(r.render(s.scene(), ao=s.ao, form_factor=s.form_factor, shadows=True))
+        finally:
+            s.toggle_shadows()
+        assert not s.needs_bake                              # off: the fields stay, no re-bake
+        assert np.abs(_frame(viewer, s).astype(int) - without.astype(int)).max() <= 1
+        assert np.abs(frame.astype(int) - ref.astype(int)).max() <= 1
+        darker = (without.astype(int) - frame.astype(int)).sum(axis=2) > 6
+        assert darker.mean() > 0.002                         # the plant's shadow on the ground
+        assert (frame.astype(int) <= without.astype(int) + 1).all()   # a shadow only takes light away
+        assert any(k == "U" for k, _ in KEY_HELP)
+    finally:  # the module's other tests share this state: bake it as it was
+        s.settings = original
+        s.process()
+        assert not s.needs_bake
