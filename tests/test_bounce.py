@@ -7,7 +7,6 @@ import os
 import shutil
 import subprocess
 
-import moderngl
 import numpy as np
 import pytest
 
@@ -16,6 +15,7 @@ from aogpu.gl.shaders import build_source, read_source
 from aogpu.gpu_evaluate import (directed_bounce_lobes_gpu, volume_bounce_gpu, volume_bounce_occlusion_world_gpu,
                                 volume_bounce_world_gpu)
 from test_ao_library import BOUNDS, random_dsa, random_normals, random_similarity, random_volume
+from test_dialects import run_probe
 
 TOL = 1e-5
 GLSLANG = shutil.which("glslangValidator")
@@ -157,37 +157,9 @@ def test_bounce_and_occlusion_in_one_read_match_both_terms(ctx, rng):
 
 # -- every dialect -----------------------------------------------------------------------------
 def _run_dialect(ctx, dialect, dsa, normals, uvw, volume):
-    gl = ctx.gl
-    ctx.make_current()
-    n = len(dsa)
-    prog = ctx.program(f"tools/dialect_{dialect}.vert", f"tools/dialect_bounce_{dialect}.frag")
-    rows = np.zeros((3, n, 4), np.float32)
-    rows[0], rows[1, :, :3], rows[2, :, :3] = dsa, normals, uvw
-    inputs = gl.texture((n, 3), 4, rows.tobytes(), dtype="f4")
-    inputs.filter = (moderngl.NEAREST, moderngl.NEAREST)
-    nz, ny, nx = volume.shape[:3]
-    vol = gl.texture3d((nx, ny, nz), 4, np.ascontiguousarray(volume, np.float32).tobytes(), dtype="f4")
-    vol.filter = (moderngl.LINEAR, moderngl.LINEAR)
-    vol.repeat_x = vol.repeat_y = vol.repeat_z = False
-    target = gl.texture((n, 1), 4, dtype="f4")
-    fbo = gl.framebuffer([target])
-    vao = gl.vertex_array(prog, [])
-    try:
-        inputs.use(0)
-        vol.use(1)
-        prog["u_inputs"].value = 0
-        prog["u_volume"].value = 1
-        for name, value in (("u_light", LIGHT), ("u_up", UP), ("u_albedo", COLOURS["albedo"]),
-                            ("u_lightColor", COLOURS["light_color"]), ("u_skyColor", COLOURS["sky_color"])):
-            prog[name].value = tuple(float(v) for v in value)
-        fbo.use()
-        gl.viewport = (0, 0, n, 1)
-        vao.render(moderngl.TRIANGLES, vertices=3)
-        return np.frombuffer(fbo.read(components=4, dtype="f4"), np.float32).reshape(n, 4)
-    finally:
-        ctx.unbind_framebuffer()  # a released framebuffer left bound breaks the next one made
-        for r in (vao, fbo, target, vol, inputs):
-            r.release()
+    vec3s = {"u_light": LIGHT, "u_up": UP, "u_albedo": COLOURS["albedo"],
+             "u_lightColor": COLOURS["light_color"], "u_skyColor": COLOURS["sky_color"]}
+    return run_probe(ctx, dialect, dsa, normals, uvw, volume, fragment="dialect_bounce", vec3s=vec3s)
 
 
 def _dialect_case(rng):

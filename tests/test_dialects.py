@@ -39,11 +39,13 @@ def probe_inputs(rng, n=256):
     return dsa, normals, uvw
 
 
-def run_probe(ctx, dialect, dsa, normals, uvw, volume):
+def run_probe(ctx, dialect, dsa, normals, uvw, volume, fragment: str = "dialect", vec3s: dict | None = None):
+    """Draw the probe ``tools/{fragment}_{dialect}.frag`` over one row of pixels, one per
+    input (dsa, normal, volume coordinate), with ``vec3s`` as extra uniforms; (n, 4) out."""
     gl = ctx.gl
     ctx.make_current()
     n = len(dsa)
-    prog = ctx.program(f"tools/dialect_{dialect}.vert", f"tools/dialect_{dialect}.frag")
+    prog = ctx.program(f"tools/dialect_{dialect}.vert", f"tools/{fragment}_{dialect}.frag")
     rows = np.zeros((3, n, 4), np.float32)
     rows[0], rows[1, :, :3], rows[2, :, :3] = dsa, normals, uvw
     inputs = gl.texture((n, 3), 4, rows.tobytes(), dtype="f4")
@@ -60,6 +62,8 @@ def run_probe(ctx, dialect, dsa, normals, uvw, volume):
         vol.use(1)
         prog["u_inputs"].value = 0
         prog["u_volume"].value = 1
+        for name, value in (vec3s or {}).items():
+            prog[name].value = tuple(float(v) for v in value)
         fbo.use()
         gl.viewport = (0, 0, n, 1)
         vao.render(moderngl.TRIANGLES, vertices=3)
