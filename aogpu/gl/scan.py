@@ -20,22 +20,21 @@ def exclusive_scan(ctx: Context, data: moderngl.Buffer, n: int) -> None:
         return
     gl = ctx.gl
     blocks = -(-n // SCAN_BLOCK)
+    shader = ctx.compute("bake/scan.comp")
     sums = gl.buffer(reserve=4 * blocks)
-    try:
-        shader = ctx.compute("bake/scan.comp")
+
+    def run(mode: int) -> None:  # mode 0: scan the blocks; 1: add the scanned totals
         shader["u_n"].value = n
-        shader["u_mode"].value = 0
+        shader["u_mode"].value = mode
         data.bind_to_storage_buffer(0)
         sums.bind_to_storage_buffer(1)
         shader.run(*dispatch_2d(blocks))
         gl.memory_barrier()
+
+    try:
+        run(0)
         if blocks > 1:
-            exclusive_scan(ctx, sums, blocks)
-            shader["u_n"].value = n
-            shader["u_mode"].value = 1
-            data.bind_to_storage_buffer(0)
-            sums.bind_to_storage_buffer(1)
-            shader.run(*dispatch_2d(blocks))
-            gl.memory_barrier()
+            exclusive_scan(ctx, sums, blocks)  # rebinds and resets the uniforms: run() sets them again
+            run(1)
     finally:
         sums.release()
