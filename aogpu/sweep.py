@@ -18,14 +18,13 @@ Both compute only the cells downstream of a start box: the occupied box (the res
 
 from __future__ import annotations
 
-import os
 from typing import Optional
 
 import moderngl
 import numpy as np
 
 from .errors import GridError
-from .gl.context import Context
+from .gl.context import Context, device_choice
 from .grid import COMBINE_MODES, DEFAULT_COMBINE, DEFAULT_EXCLUDE_SELF, SWEEP_METHODS, Grid, N_OCTANTS, combine_lambda
 
 
@@ -68,10 +67,7 @@ def diagonal_chunks(grid: Grid, local_size: int) -> list[tuple[int, int]]:
 
 def choose_method(ctx: Context, method: Optional[str] = None) -> str:
     """``method``, else ``$AOGPU_SWEEP``, else ``"rows"`` on CPU devices, ``"planes"`` on GPUs."""
-    chosen = method or os.environ.get("AOGPU_SWEEP") or ("rows" if ctx.is_software else "planes")
-    if chosen not in SWEEP_METHODS:
-        raise GridError(f"unknown sweep method {chosen!r}; choose one of {', '.join(SWEEP_METHODS)}")
-    return chosen
+    return device_choice(ctx, method, "AOGPU_SWEEP", "rows", "planes", SWEEP_METHODS, "sweep method")
 
 
 def full_box(grid: Grid) -> np.ndarray:

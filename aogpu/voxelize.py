@@ -23,13 +23,11 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import os
-
 import moderngl
 import numpy as np
 
 from .errors import GridError
-from .gl.context import Context
+from .gl.context import Context, device_choice
 from .gl.dispatch import groups_for
 from .gl.scan import exclusive_scan
 from .grid import VOXELIZE_METHODS, Grid, N_OCTANTS
@@ -113,10 +111,8 @@ def grid_vertices(grid: Grid, mesh: Mesh) -> np.ndarray:
 
 def choose_method(ctx: Context, method: str | None = None) -> str:
     """``method``, else ``$AOGPU_VOXELIZE``, else ``"columns"`` on CPU devices, ``"raster"`` on GPUs."""
-    chosen = method or os.environ.get("AOGPU_VOXELIZE") or ("columns" if ctx.is_software else "raster")
-    if chosen not in VOXELIZE_METHODS:
-        raise GridError(f"unknown voxelisation method {chosen!r}; choose one of {', '.join(VOXELIZE_METHODS)}")
-    return chosen
+    return device_choice(ctx, method, "AOGPU_VOXELIZE", "columns", "raster", VOXELIZE_METHODS,
+                         "voxelisation method")
 
 
 def column_pairs(grid: Grid, tri: np.ndarray, normals: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -187,10 +183,7 @@ def choose_setup(ctx: Context, setup: str | None = None) -> str:
     On llvmpipe the compute passes cost about 3x the numpy setup (bunny at 32^3: 48 against
     15 ms), because there the "GPU" is the same CPU, running gathers and a binary search per
     pair lane by lane."""
-    chosen = setup or os.environ.get("AOGPU_SETUP") or ("host" if ctx.is_software else "gpu")
-    if chosen not in SETUPS:
-        raise GridError(f"unknown triangle setup {chosen!r}; choose one of {', '.join(SETUPS)}")
-    return chosen
+    return device_choice(ctx, setup, "AOGPU_SETUP", "host", "gpu", SETUPS, "triangle setup")
 
 
 def upload(ctx: Context, grid: Grid, mesh: Mesh, method: str = "raster", setup: str | None = None) -> MeshUpload:

@@ -11,7 +11,7 @@ from typing import Any, Callable, Hashable, Mapping, Optional
 
 import moderngl
 
-from ..errors import ContextError, ShaderError
+from ..errors import ContextError, GridError, ShaderError
 from .osmesa import OSMesaLoader
 from .shaders import build_source
 
@@ -296,6 +296,17 @@ _owned: "weakref.WeakSet[Context]" = weakref.WeakSet()
 def owned_contexts() -> list[Context]:
     """The contexts made by ``Context()`` in this process that are alive and not released."""
     return [c for c in list(_owned) if not c.released]
+
+
+def device_choice(ctx: Context, explicit: Optional[str], env_var: str, on_cpu: str, on_gpu: str,
+                  choices: tuple, what: str) -> str:
+    """A per-device layout: ``explicit``, else ``$env_var``, else ``on_cpu`` on CPU devices
+    (llvmpipe) and ``on_gpu`` on GPUs. Raises :class:`GridError` naming ``what`` when the
+    choice is not one of ``choices``."""
+    chosen = explicit or os.environ.get(env_var) or (on_cpu if ctx.is_software else on_gpu)
+    if chosen not in choices:
+        raise GridError(f"unknown {what} {chosen!r}; choose one of {', '.join(choices)}")
+    return chosen
 
 
 def default_context() -> Context:
