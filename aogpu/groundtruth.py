@@ -101,6 +101,19 @@ def orthonormal_frames(normals: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return t, u
 
 
+def stratified_halves(rays: int) -> tuple[int, int, int]:
+    """``rays`` per receiver as two independently jittered halves: the rays of a half and its
+    ``n_u`` x ``n_v`` strata (``n_u`` the largest divisor of the half not above its root).
+    Raises :class:`AogpuError` unless ``rays`` is even and at least 2."""
+    if rays < 2 or rays % 2:
+        raise AogpuError(f"rays per receiver must be an even number >= 2, got {rays}")
+    half = rays // 2
+    n_u = int(math.floor(math.sqrt(half)))
+    while half % n_u:
+        n_u -= 1
+    return half, n_u, half // n_u
+
+
 def stratified_cosine_directions(normals: np.ndarray, n_u: int, n_v: int,
                                  rng: np.random.Generator) -> np.ndarray:
     """Cosine-weighted directions (N, n_u * n_v, 3) around unit ``normals`` (N, 3).
@@ -142,15 +155,9 @@ def ambient_occlusion(intersector, points: np.ndarray, normals: np.ndarray, rays
     halves' difference estimates the error). ``origin_offset`` (mesh units) moves ray origins
     along the normal so a receiver on a face does not hit that face.
     """
-    if rays < 2 or rays % 2:
-        raise AogpuError(f"rays per receiver must be an even number >= 2, got {rays}")
+    half, n_u, n_v = stratified_halves(rays)
     points = np.asarray(points, np.float64)
     normals = np.asarray(normals, np.float64)
-    half = rays // 2
-    n_u = int(math.floor(math.sqrt(half)))
-    while half % n_u:
-        n_u -= 1
-    n_v = half // n_u
     rng = np.random.default_rng(seed)
     origins = points + origin_offset * normals
     estimates = []
@@ -401,8 +408,7 @@ def first_bounce(intersector, mesh: Mesh, points: np.ndarray, normals: np.ndarra
     for ``V(q)``; ``origin_offset`` (mesh units) lifts receivers' ray origins off their surface.
     Rays leaving a hit start ``RAY_ORIGIN_OFFSET`` times the mesh's box diagonal off it, on the
     side the ray met. Surfaces are two-sided: a hit is lit on the side the ray meets."""
-    if rays < 2 or rays % 2:
-        raise AogpuError(f"rays per receiver must be an even number >= 2, got {rays}")
+    half, n_u, n_v = stratified_halves(rays)
     if sky_rays < 1:
         raise AogpuError(f"sky rays per hit must be >= 1, got {sky_rays}")
     light = np.asarray(light, np.float64) / np.linalg.norm(light)
@@ -413,11 +419,6 @@ def first_bounce(intersector, mesh: Mesh, points: np.ndarray, normals: np.ndarra
     normals = np.asarray(normals, np.float64)
     face_n = face_normals(mesh)
     hit_offset = RAY_ORIGIN_OFFSET * float(np.linalg.norm(mesh.bounds[1] - mesh.bounds[0]))
-    half = rays // 2
-    n_u = int(math.floor(math.sqrt(half)))
-    while half % n_u:
-        n_u -= 1
-    n_v = half // n_u
     rng = np.random.default_rng(seed)
     n = len(points)
     halves = []
