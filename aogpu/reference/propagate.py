@@ -8,7 +8,7 @@ import numpy as np
 
 from ..grid import DIRECTION_EPSILON, Grid
 from ..solid_angle import REG, TIE, band_weight, level_shapes, tap_table, top_taps
-from .voxelize import triangles_touch_boxes
+from .voxelize import candidate_pairs
 
 _MAX_PAIRS = 1 << 20
 _MAX_VERTS = 9  # a triangle clipped by a box has at most 9 corners
@@ -69,30 +69,13 @@ def area_seeds(grid: Grid, grid_vertices: np.ndarray, faces: np.ndarray, two_sid
     ``two_sided``: both are its absolute value), ``A`` the clipped area, ``M`` the area times
     the centroid measured from the cell's low corner."""
     nx, ny, nz = grid.resolution
-    res = np.array([nx, ny, nz])
     tri = np.asarray(grid_vertices, dtype=np.float64)[faces]
-    lo = np.maximum(np.ceil(tri.min(axis=1)).astype(np.int64) - 1, 0)
-    hi = np.minimum(np.floor(tri.max(axis=1)).astype(np.int64), res - 1)
-    counts = np.prod(np.maximum(hi - lo + 1, 0), axis=1)
+    flat_all, pt_all = candidate_pairs(grid, grid_vertices, faces)  # the voxeliser's cells
     out = np.zeros((nz * ny * nx, 12))
-    start = 0
-    while start < len(tri):
-        cum = np.cumsum(counts[start:])
-        stop = start + max(1, int(np.searchsorted(cum, _MAX_PAIRS, side="right")))
-        idx = np.arange(start, stop)
-        c = counts[idx]
-        pair_tri = np.repeat(idx, c)
-        start = stop
-        if not len(pair_tri):
-            continue
-        local = np.arange(len(pair_tri)) - np.repeat(np.cumsum(c) - c, c)
-        ext = (hi - lo + 1)[pair_tri]
-        off = np.stack([local % ext[:, 0], (local // ext[:, 0]) % ext[:, 1], local // (ext[:, 0] * ext[:, 1])], axis=1)
-        cell = lo[pair_tri] + off
-        hit = triangles_touch_boxes(tri[pair_tri], cell + 0.5, 0.5)
-        cell, pt = cell[hit], pair_tri[hit]
+    for start in range(0, len(flat_all), _MAX_PAIRS):  # clipped polygons: bounded memory
+        flat, pt = flat_all[start:start + _MAX_PAIRS], pt_all[start:start + _MAX_PAIRS]
+        cell = np.stack([flat % nx, (flat // nx) % ny, flat // (nx * ny)], axis=1)
         vec, area, centroid = clip_to_cells(tri[pt], cell.astype(np.float64))
-        flat = (cell[:, 2] * ny + cell[:, 1]) * nx + cell[:, 0]
         pos, neg = (np.abs(vec), np.abs(vec)) if two_sided else (np.maximum(vec, 0.0), np.maximum(-vec, 0.0))
         values = np.zeros((len(flat), 12))
         values[:, 0:3] = pos
