@@ -24,7 +24,7 @@ from .. import __version__
 from ..atomic import atomic_path, atomic_paths
 from ..errors import OutputError, VolumeFileError
 from . import ktx2
-from .exr import _openexr
+from .exr import _openexr, read_channels
 from .metadata import FORMAT_NAME, FORMAT_VERSION, metadata_json, volume_metadata
 
 #: Encodings of the distance texture: numpy type and KTX2 VkFormat.
@@ -156,13 +156,7 @@ def read_distance(path: os.PathLike | str) -> tuple[np.ndarray, dict[str, Any]]:
             raise VolumeFileError(f"{path}: KTX2 format does not match its distance metadata")
         raw_bytes = f.level0
     elif suffix == ".exr":
-        OpenEXR = _openexr()
-        try:
-            f = OpenEXR.File(str(path), separate_channels=True)
-            header = f.header()
-            channels = {name: ch.pixels for name, ch in f.channels().items()}
-        except Exception as exc:
-            raise VolumeFileError(f"{path} is not a readable OpenEXR file ({exc})") from None
+        header, channels = read_channels(path)
         if METADATA_KEY not in header or sorted(channels) != ["R"]:
             raise VolumeFileError(f"{path} is not an aogpu distance field (one channel R, {METADATA_KEY!r})")
         meta = parse_metadata(path, header[METADATA_KEY])

@@ -54,18 +54,24 @@ def write(volume, path: os.PathLike | str, encoding: str = "rgba16f") -> Path:
     return path
 
 
+def read_channels(path: Path) -> tuple[dict, dict]:
+    """The header and the channels (name to pixel array) of an existing EXR file; raises
+    :class:`VolumeFileError` (one line) when OpenEXR cannot read it."""
+    OpenEXR = _openexr()
+    try:
+        f = OpenEXR.File(str(path), separate_channels=True)
+        return f.header(), {name: ch.pixels for name, ch in f.channels().items()}
+    except Exception as exc:
+        raise VolumeFileError(f"{path} is not a readable OpenEXR file ({' '.join(str(exc).split())})") from None
+
+
 def read(path: os.PathLike | str):
     """Read an EXR written by :func:`write` back into an :class:`aogpu.AOVolume`."""
-    OpenEXR = _openexr()
+    _openexr()
     path = Path(path)
     if not path.is_file():
         raise VolumeFileError(f"volume file not found: {path}")
-    try:
-        f = OpenEXR.File(str(path), separate_channels=True)
-        header = f.header()
-        channels = {name: ch.pixels for name, ch in f.channels().items()}
-    except Exception as exc:
-        raise VolumeFileError(f"{path} is not a readable OpenEXR file ({' '.join(str(exc).split())})") from None
+    header, channels = read_channels(path)
     if METADATA_ATTRIBUTE not in header:
         raise VolumeFileError(f"{path} is an OpenEXR image but not an aogpu volume (no {METADATA_ATTRIBUTE!r})")
     meta = parse_metadata(path, header[METADATA_ATTRIBUTE])
