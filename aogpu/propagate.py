@@ -1,10 +1,12 @@
 """Stage 3, alternative to the sweep (GPU): the solid-angle propagation of :mod:`aogpu.solid_angle`.
 
 ``propagation="solid-angle"`` in :func:`aogpu.bake`: the mesh's clipped area per cell
-(``solid_angle_seeds.comp``), a pyramid of pooled sums (``solid_angle_pool.comp``) and, per
-level, the solid angle of the facing surface through a tap table, upsampled and summed into
-the volume texture (``solid_angle_sum.comp``). It replaces voxelise, sweep and encode; the
-numpy mirror is :mod:`aogpu.reference.propagate`.
+(``solid_angle_seeds.comp``), a pyramid of pooled sums that also lists each level's non-empty
+cells (``solid_angle_pool.comp``) and, per level from the top down, the solid angle of each
+listed cell's surface scattered to the receivers within reach (``solid_angle_scatter.comp``,
+an indirect dispatch sized by ``solid_angle_args.comp``), composed over the coarser levels'
+upsampled result (``solid_angle_compose.comp``); the last composition writes the texture. It replaces voxelise, sweep and encode; the numpy
+mirror is :mod:`aogpu.reference.propagate`.
 """
 
 from __future__ import annotations
@@ -15,8 +17,20 @@ import numpy as np
 from .gl.context import Context
 from .gl.dispatch import groups_for
 from .grid import PROPAGATIONS, Grid  # noqa: F401  (PROPAGATIONS re-exported)
-from .solid_angle import FAR, FIXED_SCALE, NEAR, REG, VEC4_PER_CELL, block_table, level_shapes, top_taps
+from .solid_angle import (ACC_SCALE, FAR, FIXED_SCALE, NEAR, REG, SCATTER_CHUNK, VEC4_PER_CELL, level_shapes,
+                          scatter_offsets, top_offsets)
 from .voxelize import MeshUpload
+
+
+#: Bytes of one receiver's sums (``SolidAnglePart`` in ``solid_angle_part.glsl``).
+PART_BYTES = 4 * (8 + 8 + 4 + 4)
+
+
+def _field_texture(gl: moderngl.Context, shape_zyx: tuple) -> moderngl.Texture3D:
+    """One channel group (4 floats) of a level's composed result, read back by texel fetches."""
+    tex = gl.texture3d(_res(shape_zyx), 4, dtype="f4")
+    tex.filter = (moderngl.NEAREST, moderngl.NEAREST)  # complete without mipmaps
+    return tex
 
 
 def _groups(shape_zyx: tuple) -> tuple[int, int, int]:
@@ -47,25 +61,36 @@ def area_sums(ctx: Context, grid: Grid, mesh_gpu: MeshUpload, two_sided: bool = 
     return sums
 
 
-def pyramid(ctx: Context, grid: Grid, sums: moderngl.Buffer) -> list[moderngl.Buffer]:
-    """The pyramid's levels as float buffers of 3 vec4 per cell, level 0 first."""
+def pyramid(ctx: Context, grid: Grid, sums: moderngl.Buffer) -> tuple[list[moderngl.Buffer], list[moderngl.Buffer]]:
+    """The pyramid's levels as float buffers of 3 vec4 per cell, level 0 first, and each
+    level's list of non-empty cells (a uint count, then the cells' flat indices)."""
     shapes = level_shapes(grid.shape)
     shader = ctx.compute("bake/solid_angle_pool.comp")
     shader["u_inv_fixed_scale"].value = 1.0 / FIXED_SCALE
-    levels = []
-    for i, shape in enumerate(shapes):
-        buf = ctx.gl.buffer(reserve=16 * VEC4_PER_CELL * int(np.prod(shape)))
-        fine = levels[-1] if levels else buf
-        shader["u_from_fixed"].value = 0 if levels else 1
-        shader["u_fine_res"].value = _res(shapes[i - 1] if i else shape)
-        shader["u_coarse_res"].value = _res(shape)
-        fine.bind_to_storage_buffer(0)
-        sums.bind_to_storage_buffer(1)
-        buf.bind_to_storage_buffer(2)
-        shader.run(*_groups(shape))
-        ctx.gl.memory_barrier()
-        levels.append(buf)
-    return levels
+    levels, lists = [], []
+    try:
+        for i, shape in enumerate(shapes):
+            cells = int(np.prod(shape))
+            buf = ctx.gl.buffer(reserve=16 * VEC4_PER_CELL * cells)
+            levels.append(buf)
+            listed = ctx.gl.buffer(reserve=4 * (1 + cells))
+            lists.append(listed)
+            listed.write(np.zeros(1, dtype=np.uint32).tobytes())  # the count; cells follow
+            fine = levels[-2] if i else buf
+            shader["u_from_fixed"].value = 0 if i else 1
+            shader["u_fine_res"].value = _res(shapes[i - 1] if i else shape)
+            shader["u_coarse_res"].value = _res(shape)
+            fine.bind_to_storage_buffer(0)
+            sums.bind_to_storage_buffer(1)
+            buf.bind_to_storage_buffer(2)
+            listed.bind_to_storage_buffer(3)
+            shader.run(*_groups(shape))
+            ctx.gl.memory_barrier()
+    except BaseException:
+        for b in levels + lists:
+            b.release()
+        raise
+    return levels, lists
 
 
 def propagate(ctx: Context, grid: Grid, mesh_gpu: MeshUpload, two_sided: bool = False) -> moderngl.Texture3D:
@@ -78,87 +103,117 @@ def propagate(ctx: Context, grid: Grid, mesh_gpu: MeshUpload, two_sided: bool = 
 
 
 def propagate_sums(ctx: Context, grid: Grid, sums: moderngl.Buffer) -> moderngl.Texture3D:
-    """The volume texture from :func:`area_sums`: pyramid, level sums, encoding."""
+    """The volume texture from :func:`area_sums`: the pyramid, then from the top level down
+    each level's sources scattered to its receivers and composed over the coarser result;
+    the last composition writes the texture."""
     gl = ctx.gl
     shapes = level_shapes(grid.shape)
+    top = len(shapes) - 1
     cell = np.asarray(grid.cell_size, dtype=np.float64)
     face0 = (cell[1] * cell[2], cell[0] * cell[2], cell[0] * cell[1])
     owned = []
+    texture = None
     try:
-        levels = pyramid(ctx, grid, sums)
-        owned += levels
+        levels, lists = pyramid(ctx, grid, sums)
+        owned += levels + lists
+        args = gl.buffer(reserve=16)
+        owned.append(args)
+        args_shader = ctx.compute("bake/solid_angle_args.comp")
         tables = {}
 
-        def int4_buffer(rows: np.ndarray) -> moderngl.Buffer:
-            padded = np.zeros((max(len(rows), 1), 4), dtype=np.int32)
-            padded[:len(rows), :rows.shape[1]] = rows
-            buf = gl.buffer(padded.tobytes())
-            owned.append(buf)
-            return buf
-
-        def table_for(key):
-            # Top: every source, no groups. Else the taps grouped by the next level's cells.
+        def offsets_for(lvl: int, ratio: int) -> tuple[moderngl.Buffer, int]:
+            key = ("top", lvl) if lvl == top else (ratio,)
             if key not in tables:
-                if key[0] == "top":
-                    taps_, start = top_taps(shapes[key[1]])
-                    tables[key] = (int4_buffer(taps_), start, None, None)
-                else:
-                    taps_, blocks, block_start = block_table(key[0])
-                    tables[key] = (int4_buffer(taps_), np.zeros(9, np.int32), int4_buffer(blocks), block_start)
+                rows = top_offsets(shapes[lvl], ratio) if lvl == top else scatter_offsets(ratio)
+                padded = np.zeros((len(rows), 4), dtype=np.int32)
+                padded[:, :3] = rows
+                buf = gl.buffer(padded.tobytes())
+                owned.append(buf)
+                tables[key] = (buf, len(rows))
             return tables[key]
 
-        texture = gl.texture3d(grid.resolution, 4, dtype="f4")
-        texture.filter = (moderngl.LINEAR, moderngl.LINEAR)
-        texture.repeat_x = texture.repeat_y = texture.repeat_z = False
-        acc = None
-        acc_shape = None
-        top = len(shapes) - 1
-        for lvl in range(top, -1, -1):
-            kind = 2 if lvl == top else (0 if lvl == 0 else 1)
+        def scatter(lvl: int) -> moderngl.Buffer:
+            """Level ``lvl``'s sources scattered to its receivers: their fixed-point sums."""
             ratio = 1 if lvl == 0 else 2
             rec_shape = shapes[lvl - 1] if lvl else shapes[0]
-            taps_buf, start, blocks_buf, block_start = table_for(("top", lvl) if kind == 2 else (ratio,))
-            acc_mode = 0 if acc is None else (2 if lvl == 0 else 1)
-            defines = {"SA_KIND": kind, "SA_ACC": acc_mode, "SA_ENCODE": int(lvl == 0),
-                       "SA_BLOCKS": int(blocks_buf is not None)}
-            shader = ctx.compute("bake/solid_angle_sum.comp", defines)
+            offsets, n_offsets = offsets_for(lvl, ratio)
+            part = gl.buffer(reserve=PART_BYTES * int(np.prod(rec_shape)))
+            owned.append(part)
+            part.clear()
+            args_shader["u_chunks"].value = -(-n_offsets // SCATTER_CHUNK)
+            lists[lvl].bind_to_storage_buffer(3)
+            args.bind_to_storage_buffer(6)
+            args_shader.run(1, 1, 1)
+            gl.memory_barrier()  # the indirect dispatch reads the args (command barrier)
+            kind = 2 if lvl == top else (0 if lvl == 0 else 1)
+            shader = ctx.compute("bake/solid_angle_scatter.comp", {"SA_KIND": kind})
             shader["u_src_res"].value = _res(shapes[lvl])
             shader["u_rec_res"].value = _res(rec_shape)
             shader["u_ratio"].value = ratio
-            if blocks_buf is None:
-                shader["u_tap_start"].value = [int(s) for s in start]
-            else:
-                shader["u_block_start"].value = [int(s) for s in block_start]
-                shader["u_occ_res"].value = _res(shapes[lvl + 1])
-                blocks_buf.bind_to_storage_buffer(4)
-                levels[lvl + 1].bind_to_storage_buffer(5)
+            shader["u_offsets"].value = n_offsets
+            shader["u_chunk"].value = SCATTER_CHUNK
             shader["u_cell"].value = tuple(float(c) for c in cell * 2 ** lvl)
             shader["u_face0"].value = tuple(float(f) for f in face0)
             shader["u_near"].value = NEAR
             shader["u_far"].value = FAR
             shader["u_reg"].value = REG
-            if acc is not None:
-                shader["u_acc_res"].value = _res(acc_shape)
-                acc.bind_to_storage_buffer(2)
-            else:
-                levels[lvl].bind_to_storage_buffer(2)  # unread; keeps the binding valid
+            shader["u_acc_scale"].value = ACC_SCALE
             levels[lvl].bind_to_storage_buffer(0)
-            taps_buf.bind_to_storage_buffer(1)
-            if lvl == 0:
-                texture.bind_to_image(0, read=False, write=True)
-                levels[0].bind_to_storage_buffer(3)  # unwritten with SA_ENCODE
-            else:
-                result = gl.buffer(reserve=16 * 5 * int(np.prod(rec_shape)))
-                owned.append(result)
-                result.bind_to_storage_buffer(3)
-            mod = 2 * ratio if blocks_buf is not None else 2
-            shader["u_class_mod"].value = mod
-            gx, gy, gz = _groups(tuple(-(-n // mod) for n in rec_shape))
-            shader.run(gx, gy, gz * mod ** 3)
+            offsets.bind_to_storage_buffer(1)
+            part.bind_to_storage_buffer(2)
+            lists[lvl].bind_to_storage_buffer(3)
+            shader.run_indirect(args)
+            return part
+
+        texture = gl.texture3d(grid.resolution, 4, dtype="f4")
+        texture.filter = (moderngl.LINEAR, moderngl.LINEAR)
+        texture.repeat_x = texture.repeat_y = texture.repeat_z = False
+        coarse = None
+        coarse_shape = None
+        # Levels top..2 leave their composed result on the next grid down; levels 1 and 0
+        # (both on the volume's grid) are composed in one pass that writes the texture.
+        for lvl in range(top, -1, -1):
+            if lvl == 0 and top >= 1:
+                break
+            final = lvl <= 1
+            rec_shape = shapes[lvl - 1] if lvl else shapes[0]
+            part = scatter(lvl)
+            fine = scatter(0) if lvl == 1 else None
             gl.memory_barrier()
-            if lvl:
-                acc, acc_shape = result, rec_shape
+            compose = ctx.compute("bake/solid_angle_compose.comp",
+                                  {"SA_ACC": int(coarse is not None), "SA_LEVEL0": int(fine is not None),
+                                   "SA_ENCODE": int(final)})
+            compose["u_rec_res"].value = _res(rec_shape)
+            compose["u_inv_acc_scale"].value = 1.0 / ACC_SCALE
+            part.bind_to_storage_buffer(0)
+            if fine is not None:
+                fine.bind_to_storage_buffer(4)
+            if coarse is not None:
+                compose["u_acc_res"].value = _res(coarse_shape)
+                compose["u_coarse"].value = list(range(len(coarse)))
+                for unit, channel in enumerate(coarse):
+                    channel.use(unit)
+            if final:
+                texture.bind_to_image(0, read=False, write=True)
+            else:
+                result = [_field_texture(gl, rec_shape) for _ in range(5)]
+                owned.extend(result)
+                for unit, channel in enumerate(result):
+                    channel.bind_to_image(unit, read=False, write=True)
+                compose["u_result"].value = list(range(5))
+            compose.run(*_groups(rec_shape))
+            gl.memory_barrier()
+            for done in [part, fine] + (coarse or []):
+                if done is not None:
+                    owned.remove(done)
+                    done.release()
+            if not final:
+                coarse, coarse_shape = result, rec_shape
         return texture
+    except BaseException:
+        if texture is not None:
+            texture.release()
+        raise
     finally:
         for b in owned:
             b.release()

@@ -37,6 +37,18 @@ VEC4_PER_CELL = 3
 #: Fixed-point scale of the GPU's atomic sums of clipped area (uint atomics are exact and
 #: portable; float atomics are an NV extension).
 FIXED_SCALE = float(1 << 20)
+#: Fixed-point scale of the level sums' F and B (integer atomics: the sums are the same in any
+#: order, so the bake is deterministic; D has 64-bit sums, see solid_angle_part.glsl). Each
+#: source adds at most OCTANT_SR to a receiver's F or B, and a receiver has at most MAX_TAPS
+#: sources per level, so a sum stays below MAX_TAPS * OCTANT_SR = 393, under 2^32 / ACC_SCALE.
+ACC_SCALE = float(1 << 22)
+#: The solid angle of one octant of directions: no single source cell can cover more of it,
+#: so each source's front and back parts are clamped to it before they are summed.
+OCTANT_SR = float(np.pi / 2)
+#: The most sources one receiver sums per level (the longest tap list; the top level has 8).
+MAX_TAPS = 250
+#: Receiver offsets one scatter invocation runs over (the dispatch's z axis splits the list).
+SCATTER_CHUNK = 64
 
 
 def level_shapes(shape: tuple[int, int, int]) -> list[tuple[int, int, int]]:
@@ -95,32 +107,23 @@ def top_taps(src_shape: tuple[int, int, int]) -> tuple[np.ndarray, np.ndarray]:
     return np.concatenate([t] * 8), start
 
 
-def block_table(ratio: int, reach: float = FAR) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """:func:`tap_table`'s taps grouped by the cell of the next level up that holds their
-    source, so the shader skips a whole group when that cell is empty (empty sources add
-    nothing: the result is the same). The group of tap ``t`` is ``floor((q + t) / 2)`` from the
-    receiver's grandparent, with ``q`` the parent's index mod 2, so there is one table per
-    (receiver parity ``p``, parent parity ``q``), combination ``p + 8 q``.
+def scatter_offsets(ratio: int, reach: float = FAR) -> np.ndarray:
+    """The receivers a source cell ``j`` reaches, as offsets (O, 3) int32 (x, y, z) of the
+    receiver index from ``ratio * j``: exactly the (receiver, source) pairs of
+    :func:`tap_table`, seen from the source. The GPU scatters each non-empty source over
+    this list (most cells hold no surface, so gathering over taps is mostly empty reads)."""
+    if ratio == 1:
+        return np.ascontiguousarray(-taps(1, reach=reach))
+    runs = [np.array([p & 1, (p >> 1) & 1, (p >> 2) & 1], dtype=np.int32) - 2 * taps(2, (p & 1, (p >> 1) & 1, (p >> 2) & 1), reach)
+            for p in range(8)]
+    return np.ascontiguousarray(np.concatenate(runs).astype(np.int32))
 
-    Returns taps (T, 3) int32, blocks (B, 4) int32 ``(offset xyz, first tap)`` with one
-    sentinel block closing each combination, and the first block of each combination (65,).
-    """
-    taps_out, blocks, block_start = [], [], [0]
-    n_taps = 0
-    for combo in range(64):
-        p, q = combo & 7, combo >> 3
-        t = taps(ratio, (p & 1, (p >> 1) & 1, (p >> 2) & 1), reach)
-        qv = np.array([q & 1, (q >> 1) & 1, (q >> 2) & 1])
-        group = np.floor_divide(qv + t, 2)
-        keys, inverse = np.unique(group, axis=0, return_inverse=True)
-        order = np.argsort(inverse.ravel(), kind="stable")
-        t, inverse = t[order], inverse.ravel()[order]
-        for k, key in enumerate(keys):
-            members = t[inverse == k]
-            blocks.append((*key, n_taps))
-            taps_out.append(members)
-            n_taps += len(members)
-        blocks.append((0, 0, 0, n_taps))  # sentinel: where the last block's taps end
-        block_start.append(len(blocks))
-    return (np.concatenate(taps_out).astype(np.int32), np.array(blocks, dtype=np.int32),
-            np.array(block_start, dtype=np.int32))
+
+def top_offsets(src_shape: tuple[int, int, int], ratio: int) -> np.ndarray:
+    """Like :func:`scatter_offsets` for the top level, which reaches every receiver: all
+    offsets from ``ratio * j`` to a receiver of a grid ``ratio`` times finer than the level of
+    shape ``src_shape`` (nz, ny, nx), for every source ``j`` (receivers off the grid are skipped)."""
+    span = max(src_shape)
+    r = np.arange(-ratio * (span - 1), ratio * span)
+    t = np.stack(np.meshgrid(r, r, r, indexing="ij"), -1).reshape(-1, 3)[:, ::-1]
+    return np.ascontiguousarray(t.astype(np.int32))

@@ -1,5 +1,6 @@
 """Reference solid-angle propagation (numpy, float64): clipped-area seeds, the pyramid, the sum
-over taps and the encoding, step for step like ``shaders/bake/solid_angle_*.comp``.
+over taps and the encoding, like ``shaders/bake/solid_angle_*.comp`` (which scatter each source
+over the same (receiver, source) pairs instead of gathering them).
 The method is described in :mod:`aogpu.solid_angle`."""
 
 from __future__ import annotations
@@ -7,7 +8,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..grid import DIRECTION_EPSILON, Grid
-from ..solid_angle import REG, TIE, band_weight, level_shapes, tap_table, top_taps
+from ..solid_angle import OCTANT_SR, REG, TIE, band_weight, level_shapes, tap_table, top_taps
 from .voxelize import candidate_pairs
 
 _MAX_PAIRS = 1 << 20
@@ -105,7 +106,7 @@ def pool(level: np.ndarray) -> np.ndarray:
 #: Channels of a level's result per cell: the front- and back-facing solid angle per octant
 #: (F_0..7, B_0..7, in steradians) and the solid-angle-weighted direction D (xyz, then 0).
 RESULT_CHANNELS = 20
-_OCTANT_SR = np.pi / 2  # the solid angle of one octant
+_OCTANT_SR = OCTANT_SR
 
 
 def level_sum(src: np.ndarray, cell: np.ndarray, face0: np.ndarray, rec_shape: tuple, ratio: int,
@@ -159,8 +160,9 @@ def level_sum(src: np.ndarray, cell: np.ndarray, face0: np.ndarray, rec_shape: t
             k = face * w / (r2[:, None] + REG * face0) ** 1.5
             kd = (k * signed[jj[:, 2], jj[:, 1], jj[:, 0]]).sum(axis=1)
             km = (np.abs(k) * both[jj[:, 2], jj[:, 1], jj[:, 0]]).sum(axis=1)
-            front = (np.maximum(0.0, -kd) + km) * weight
-            back = (np.maximum(0.0, kd) + km) * weight
+            # One cell covers at most its octant (and the GPU's fixed-point sums stay bounded).
+            front = np.minimum((np.maximum(0.0, -kd) + km) * weight, OCTANT_SR)
+            back = np.minimum((np.maximum(0.0, kd) + km) * weight, OCTANT_SR)
             # Octant of the direction toward the source; within TIE of a boundary plane the
             # octants that meet there share it equally (as the shader, so rounding can't pick).
             tie = np.abs(offset) < TIE

@@ -1,0 +1,123 @@
+#version 430
+// Solid-angle propagation: one level's fixed-point sums at each receiver (the scatter's, in
+// solid_angle_scatter.comp), with the coarser levels' result, upsampled trilinearly from the
+// grid one level up (SA_ACC 1), composed under them: per octant F and B as independent
+// occluders, D added. With SA_LEVEL0 the level is level 1 and level 0's sums (same grid) are
+// composed over that in the same pass, which then writes the volume texel
+// (D_hat * W, W), W = sum over octants of min(max(F, B), pi/2) / 4pi (SA_ENCODE); else the
+// 5 textures (F0-3, F4-7, B0-3, B4-7, D). Mirrors aogpu.reference.propagate.compose, upsample
+// and encode.
+#include "lib/conventions.glsl"
+#include "bake/solid_angle_part.glsl"
+
+layout(local_size_x = 4, local_size_y = 4, local_size_z = 4) in;
+
+#ifndef SA_ACC
+#define SA_ACC 0
+#endif
+#ifndef SA_ENCODE
+#define SA_ENCODE 0
+#endif
+#ifndef SA_LEVEL0
+#define SA_LEVEL0 0
+#endif
+
+layout(std430, binding = 0) readonly buffer Parts { SolidAnglePart parts[]; };  // [receiver]
+layout(std430, binding = 4) readonly buffer Level0 { SolidAnglePart level0[]; };  // SA_LEVEL0
+// The coarser result and this pass's: F0-3, F4-7, B0-3, B4-7, D, a 3D texture each. Texel
+// fetches, not storage buffers: llvmpipe's buffer loads made the upsampling 2.5x slower.
+uniform sampler3D u_coarse[5];
+#if SA_ENCODE
+layout(rgba32f, binding = 0) writeonly uniform image3D u_volume;
+#else
+layout(rgba32f, binding = 0) writeonly uniform image3D u_result[5];
+#endif
+
+uniform ivec3 u_rec_res;
+uniform ivec3 u_acc_res;
+uniform float u_inv_acc_scale;
+#define SA_OCTANT_SR 1.5707963267948966
+
+// A level's result at one receiver: F per octant (f0: 0-3, f1: 4-7), B (b0, b1), D (xyz, 0).
+// Named vec4s, not an array: llvmpipe keeps small arrays in scratch memory (several times
+// slower here).
+struct Field {
+    vec4 f0, f1, b0, b1, d;
+};
+
+Field resultAt(ivec3 c)
+{
+    c = clamp(c, ivec3(0), u_acc_res - 1);
+    return Field(texelFetch(u_coarse[0], c, 0), texelFetch(u_coarse[1], c, 0), texelFetch(u_coarse[2], c, 0),
+                 texelFetch(u_coarse[3], c, 0), texelFetch(u_coarse[4], c, 0));
+}
+
+void addScaled(inout Field sum, Field x, float wt)
+{
+    sum.f0 += wt * x.f0;
+    sum.f1 += wt * x.f1;
+    sum.b0 += wt * x.b0;
+    sum.b1 += wt * x.b1;
+    sum.d += wt * x.d;
+}
+
+Field fromFixed(SolidAnglePart q)
+{
+    return Field(
+        vec4(q.front[0], q.front[1], q.front[2], q.front[3]) * u_inv_acc_scale,
+        vec4(q.front[4], q.front[5], q.front[6], q.front[7]) * u_inv_acc_scale,
+        vec4(q.back[0], q.back[1], q.back[2], q.back[3]) * u_inv_acc_scale,
+        vec4(q.back[4], q.back[5], q.back[6], q.back[7]) * u_inv_acc_scale,
+        vec4(vec3(q.dirHigh[0], q.dirHigh[1], q.dirHigh[2])
+             + vec3(q.dirLow[0], q.dirLow[1], q.dirLow[2]) * (1.0 / 4294967296.0), 0.0));
+}
+
+// Per octant, a and c as fractions of the octant's solid angle, independent occluders.
+vec4 union_(vec4 a, vec4 c)
+{
+    return (1.0 - (1.0 - min(a / SA_OCTANT_SR, 1.0)) * (1.0 - min(c / SA_OCTANT_SR, 1.0))) * SA_OCTANT_SR;
+}
+
+Field composed(Field part, Field coarse)
+{
+    return Field(union_(part.f0, coarse.f0), union_(part.f1, coarse.f1),
+                 union_(part.b0, coarse.b0), union_(part.b1, coarse.b1), part.d + coarse.d);
+}
+
+void main()
+{
+    ivec3 r = ivec3(gl_GlobalInvocationID);
+    if (any(greaterThanEqual(r, u_rec_res)))
+        return;
+    int cell = (r.z * u_rec_res.y + r.y) * u_rec_res.x + r.x;
+    Field part = fromFixed(parts[cell]);
+#if SA_ACC == 1
+    // Cell-centred trilinear upsampling by 2, clamped at the edges (reference: upsample).
+    Field coarse = Field(vec4(0.0), vec4(0.0), vec4(0.0), vec4(0.0), vec4(0.0));
+    vec3 fr = (vec3(r) + 0.5) * 0.5 - 0.5;
+    ivec3 i0 = ivec3(floor(fr));
+    vec3 t = fr - vec3(i0);
+    for (int corner = 0; corner < 8; ++corner) {
+        ivec3 s = ivec3(corner & 1, (corner >> 1) & 1, corner >> 2);
+        vec3 wt = mix(1.0 - t, t, vec3(s));
+        addScaled(coarse, resultAt(i0 + s), wt.x * wt.y * wt.z);
+    }
+    part = composed(part, coarse);
+#endif
+#if SA_LEVEL0
+    part = composed(fromFixed(level0[cell]), part);
+#endif
+#if SA_ENCODE
+    vec4 v0 = min(max(part.f0, part.b0), SA_OCTANT_SR);
+    vec4 v1 = min(max(part.f1, part.b1), SA_OCTANT_SR);
+    float W = clamp(dot(v0 + v1, vec4(1.0)) / (4.0 * 3.14159265358979), 0.0, 1.0);
+    float len = length(part.d.xyz);
+    imageStore(u_volume, r, vec4(part.d.xyz * (W / max(len, AO_DIRECTION_EPSILON)), W));
+#else
+    imageStore(u_result[0], r, part.f0);
+    imageStore(u_result[1], r, part.f1);
+    imageStore(u_result[2], r, part.b0);
+    imageStore(u_result[3], r, part.b1);
+    imageStore(u_result[4], r, part.d);
+#endif
+}

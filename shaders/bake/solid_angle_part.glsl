@@ -1,0 +1,14 @@
+// Solid-angle propagation: one level's sums at a receiver, as the scatter accumulates them
+// (solid_angle_scatter.comp) and the composition reads them (solid_angle_compose.comp).
+// F and B per octant (octant index: bit 0 x, 1 y, 2 z set where the direction toward the
+// source is positive) are fixed point with scale u_acc_scale (aogpu.solid_angle.ACC_SCALE,
+// chosen so no sum can overflow). D, the solid-angle-weighted direction, is a 64-bit
+// fixed-point sum with 32 fraction bits, low and high words apart: where the directions of
+// the sources nearly cancel, a small D's direction still matters, and 32-bit sums moved it
+// by up to 1e-4 in D_hat * W. Integer sums are the same in any order.
+struct SolidAnglePart {
+    uint front[8];
+    uint back[8];
+    uint dirLow[4];   // xyz, unused w
+    int dirHigh[4];
+};

@@ -1,0 +1,146 @@
+#version 430
+// Solid-angle propagation: one level's sources scattered to their receivers. Each non-empty
+// source cell (the level's list, solid_angle_pool.comp) adds, to every receiver within the
+// level's reach (an offset table, aogpu.solid_angle.scatter_offsets), the solid angle of its
+// surface facing that receiver (F) and facing away (B), in the octant of the direction toward
+// it, weighted by the level's distance band; and D, the solid-angle-weighted direction.
+// Receivers are the cells of the same level (u_ratio 1) or of the level below (u_ratio 2).
+// Sums are fixed-point integer atomics (solid_angle_part.glsl), so their order does not
+// change them. Mirrors aogpu.reference.propagate.level_sum,
+// which gathers the same (receiver, source) pairs.
+#include "lib/conventions.glsl"
+#include "bake/solid_angle_part.glsl"
+
+layout(local_size_x = 64) in;
+
+#ifndef SA_KIND
+#define SA_KIND 0   // 0 first, 1 middle, 2 top: aogpu.solid_angle.band_weight
+#endif
+
+layout(std430, binding = 0) readonly buffer Level { vec4 src[]; };   // [cell][3]
+layout(std430, binding = 1) readonly buffer Offsets { ivec4 offsets[]; };
+layout(std430, binding = 2) buffer Parts { SolidAnglePart parts[]; };  // [receiver]
+layout(std430, binding = 3) readonly buffer Sources { uint n_sources; uint sources[]; };
+
+uniform ivec3 u_src_res;
+uniform ivec3 u_rec_res;
+uniform int u_ratio;
+uniform int u_offsets;
+uniform int u_chunk;
+uniform vec3 u_cell;     // source cell size, mesh units
+uniform vec3 u_face0;    // level-0 face areas (yz, xz, xy)
+uniform float u_near;
+uniform float u_far;
+uniform float u_reg;
+uniform float u_acc_scale;
+#define SA_TIE 1e-3
+#define SA_OCTANT_SR 1.5707963267948966
+
+float phi(float t)
+{
+    float x = clamp((u_far - t) / (u_far - u_near), 0.0, 1.0);
+    return x * x * (3.0 - 2.0 * x);
+}
+
+float bandWeight(float rho)
+{
+#if SA_KIND == 0
+    return phi(rho);
+#elif SA_KIND == 1
+    return phi(rho) - phi(2.0 * rho);
+#else
+    return 1.0 - phi(2.0 * rho);
+#endif
+}
+
+int fixedPoint(float value)
+{
+    return int(floor(value * u_acc_scale + 0.5));  // round half up: the same on every driver
+}
+
+// value (any sign) into the 64-bit sum (high, low) with 32 fraction bits: exact, so the sum
+// does not depend on the order of the atomics. The carry out of the low word goes up.
+void addDirection(int r, int axis, float value)
+{
+    float magnitude = abs(value);
+    float whole = floor(magnitude);
+    uint low = uint((magnitude - whole) * 4294967296.0);  // exact: a float's fraction, scaled
+    int high = int(whole);
+    if (value < 0.0) {  // two's complement of (high, low)
+        high = low == 0u ? -high : -high - 1;
+        low = 0u - low;
+    }
+    if (low != 0u) {
+        uint before = atomicAdd(parts[r].dirLow[axis], low);
+        if (before + low < before)
+            high += 1;
+    }
+    if (high != 0)
+        atomicAdd(parts[r].dirHigh[axis], high);
+}
+
+void main()
+{
+    uint index = (gl_WorkGroupID.y * gl_NumWorkGroups.x + gl_WorkGroupID.x) * 64u + gl_LocalInvocationIndex;
+    if (index >= n_sources)
+        return;
+    int cell = int(sources[index]);
+    ivec3 j = ivec3(cell % u_src_res.x, (cell / u_src_res.x) % u_src_res.y, cell / (u_src_res.x * u_src_res.y));
+    vec4 p = src[cell * 3];
+    vec4 n = src[cell * 3 + 1];
+    vec3 at = src[cell * 3 + 2].xyz / p.w;   // centroid in the source cell, source cells
+    vec3 signedArea = p.xyz - n.xyz;
+    vec3 bothSides = min(p.xyz, n.xyz);
+    vec3 face = vec3(u_cell.y * u_cell.z, u_cell.x * u_cell.z, u_cell.x * u_cell.y);
+    int first = int(gl_WorkGroupID.z) * u_chunk;
+    int last = min(first + u_chunk, u_offsets);
+    for (int i = first; i < last; ++i) {
+        ivec3 o = offsets[i].xyz;
+        ivec3 r = u_ratio * j + o;
+        if (any(lessThan(r, ivec3(0))) || any(greaterThanEqual(r, u_rec_res)))
+            continue;
+        // Toward the source from the receiver's centre, (o + 0.5) / ratio source cells from j.
+        vec3 offset = at - (vec3(o) + 0.5) / float(u_ratio);
+        float weight = bandWeight(length(offset));
+        if (weight == 0.0)
+            continue;
+        vec3 w = offset * u_cell;
+        float r2 = dot(w, w);
+        vec3 q = vec3(r2) + u_reg * u_face0;
+        vec3 k = face * w / (q * sqrt(q));
+        float kd = dot(k, signedArea);
+        float km = dot(abs(k), bothSides);
+        float f = min((max(0.0, -kd) + km) * weight, SA_OCTANT_SR);
+        float b = min((max(0.0, kd) + km) * weight, SA_OCTANT_SR);
+        int rec = (r.z * u_rec_res.y + r.y) * u_rec_res.x + r.x;
+        // The octant of the direction toward the source (bit set where that component is
+        // positive). A source on an octant's boundary plane (within SA_TIE cells: symmetric
+        // scenes put many there, and float rounding must not pick the side) is shared
+        // equally by the octants that meet there.
+        bvec3 tie = lessThan(abs(offset), vec3(SA_TIE));
+        ivec3 bit = ivec3(greaterThan(w, vec3(0.0)));
+        if (!any(tie)) {
+            int oct = bit.x + 2 * bit.y + 4 * bit.z;
+            int qf = fixedPoint(f), qb = fixedPoint(b);
+            if (qf != 0)
+                atomicAdd(parts[rec].front[oct], uint(qf));
+            if (qb != 0)
+                atomicAdd(parts[rec].back[oct], uint(qb));
+        } else {
+            for (int oct = 0; oct < 8; ++oct) {
+                ivec3 ob = ivec3(oct & 1, (oct >> 1) & 1, oct >> 2);
+                vec3 s = mix(vec3(equal(ob, bit)), vec3(0.5), tie);
+                float share = s.x * s.y * s.z;
+                int qf = fixedPoint(f * share), qb = fixedPoint(b * share);
+                if (qf != 0)
+                    atomicAdd(parts[rec].front[oct], uint(qf));
+                if (qb != 0)
+                    atomicAdd(parts[rec].back[oct], uint(qb));
+            }
+        }
+        vec3 d = w * (0.5 * (f + b) * inversesqrt(max(r2, 1e-30)));  // w = 0: k = 0, nothing
+        addDirection(rec, 0, d.x);
+        addDirection(rec, 1, d.y);
+        addDirection(rec, 2, d.z);
+    }
+}
