@@ -14,7 +14,7 @@ from .grid import N_OCTANTS, Grid, Resolution
 from .cache import BakeCache
 from .distance import MAX_DISTANCE_RESOLUTION, distance, is_closed, read_distance, upload_distance
 from .errors import GPUError, GridError
-from .memory import estimate_memory, format_bytes, resolve_budget, with_distance
+from .memory import estimate_memory, format_bytes, resolve_budget, with_distance, with_solid_angle
 from .mesh import Mesh, MeshSource, load_mesh
 from . import propagate as propagate_stage
 from . import sweep as sweep_stage
@@ -52,6 +52,8 @@ def check_device(options: BakeOptions, grid: Grid, ctx: Context, *, n_vertices: 
     need = estimate_memory(grid.resolution, n_vertices, n_faces, keep_octants)
     if options.distance:
         need = with_distance(need, grid.resolution, n_faces)
+    if options.propagation == "solid-angle":
+        need = with_solid_angle(need, grid.resolution)
     budget = resolve_budget(memory_budget)
     if need.total > budget:
         raise GridError(
@@ -60,12 +62,14 @@ def check_device(options: BakeOptions, grid: Grid, ctx: Context, *, n_vertices: 
             f"above the memory budget of {format_bytes(budget)}; lower the resolution or raise the "
             "budget (memory_budget= or AOGPU_MEMORY_BUDGET)"
         )
-    # The shaders index one storage buffer of 8 values per cell. GL promises access only up
-    # to GL_MAX_SHADER_STORAGE_BLOCK_SIZE (128 MiB on llvmpipe, which in fact computes 192 MiB
-    # correctly; other drivers need not), and past 2^31 values an int index wraps.
+    # The shaders index storage buffers of up to 8 values (the sweep) or 24 (the solid-angle
+    # sums) per cell. GL promises access only up to GL_MAX_SHADER_STORAGE_BLOCK_SIZE (128 MiB
+    # on llvmpipe, which in fact computes 192 MiB correctly; other drivers need not), and past
+    # 2^31 values an int index wraps.
     ssbo = ctx.max_storage_block_size
-    if need.largest_buffer > ssbo or N_OCTANTS * grid.n_cells >= 2**31:
-        max_cells = min(ssbo // (4 * N_OCTANTS), (2**31 - 1) // N_OCTANTS)
+    per_cell = need.largest_buffer // grid.n_cells
+    if need.largest_buffer > ssbo or (per_cell // 4) * grid.n_cells >= 2**31:
+        max_cells = min(ssbo // per_cell, (2**31 - 1) // (per_cell // 4))
         raise GridError(
             f"a bake at {grid.resolution[0]}x{grid.resolution[1]}x{grid.resolution[2]} needs a "
             f"{format_bytes(need.largest_buffer)} storage buffer, above this device's limit of "

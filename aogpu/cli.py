@@ -332,7 +332,7 @@ def cmd_bench_stages(args: argparse.Namespace) -> int:
         if not m.is_file():
             raise OutputError(f"benchmark mesh not found: {m}")
     print(bench_main(meshes, args.resolutions, args.repeats, args.backend, processes=args.processes,
-                     propagations=args.propagation))
+                     propagations=args.propagation, raycast_rays=args.raycast))
     return 0
 
 def cmd_bench_distance(args: argparse.Namespace) -> int:
@@ -506,6 +506,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="bake(propagation=...) to time, one row each (default sweep)")
     p.add_argument("--processes", type=int, default=5, metavar="N",
                    help="also time whole `aogpu bake` processes, median of N (0: skip; default 5)")
+    p.add_argument("--raycast", type=int, default=0, metavar="RAYS",
+                   help="also time one ray-cast bake with RAYS rays per cell per mesh and resolution, "
+                        "against the whole bakes (needs Embree; 0: skip, the default)")
     p.set_defaults(func=cmd_bench_stages)
     p = bench_sub.add_parser("distance", help="distance field: error against the exact surface distance and "
                              "the exact transform, sign, cost against the occlusion sweep")

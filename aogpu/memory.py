@@ -10,6 +10,7 @@ import numpy as np
 
 from .errors import GridError
 from .grid import N_OCTANTS, Resolution, parse_resolution
+from . import solid_angle
 
 #: Memory a bake may use unless told otherwise (``memory_budget=`` or ``$AOGPU_MEMORY_BUDGET``).
 DEFAULT_MEMORY_BUDGET = 4 << 30
@@ -53,6 +54,14 @@ def estimate_memory(resolution: Resolution, n_vertices: int = 0, n_faces: int = 
     device = DEVICE_BYTES_PER_CELL * cells + mesh
     return MemoryEstimate(device=device, host=host,
                           largest_buffer=4 * N_OCTANTS * cells)
+
+
+def with_solid_angle(need: MemoryEstimate, resolution: Resolution) -> MemoryEstimate:
+    """``need`` with ``propagation="solid-angle"``'s buffers in place of the sweep's."""
+    nx, ny, nz = parse_resolution(resolution)
+    cells = nx * ny * nz
+    device = need.device + (solid_angle.DEVICE_BYTES_PER_CELL - DEVICE_BYTES_PER_CELL) * cells
+    return MemoryEstimate(device=device, host=need.host, largest_buffer=solid_angle.PART_BYTES * cells)
 
 
 def with_distance(need: MemoryEstimate, resolution: Resolution, n_faces: int = 0) -> MemoryEstimate:

@@ -17,13 +17,10 @@ import numpy as np
 from .gl.context import Context
 from .gl.dispatch import groups_for
 from .grid import PROPAGATIONS, Grid  # noqa: F401  (PROPAGATIONS re-exported)
-from .solid_angle import (ACC_SCALE, FAR, FIXED_SCALE, NEAR, REG, SCATTER_CHUNK, VEC4_PER_CELL, level_shapes,
+from .solid_angle import (ACC_SCALE, FAR, FIXED_SCALE, NEAR, PART_BYTES, REG, SCATTER_CHUNK, VEC4_PER_CELL,
+                          level_shapes,
                           scatter_offsets, top_offsets)
 from .voxelize import MeshUpload
-
-
-#: Bytes of one receiver's sums (``SolidAnglePart`` in ``solid_angle_part.glsl``).
-PART_BYTES = 4 * (8 + 8 + 4 + 4)
 
 
 def _field_texture(gl: moderngl.Context, shape_zyx: tuple) -> moderngl.Texture3D:
@@ -34,8 +31,10 @@ def _field_texture(gl: moderngl.Context, shape_zyx: tuple) -> moderngl.Texture3D
 
 
 def _groups(shape_zyx: tuple) -> tuple[int, int, int]:
+    """Work groups of 8 x 4 x 2 (the pool's and the composition's local size) over a level.
+    Eight along x keeps a SIMD row of llvmpipe on consecutive cells: 4 x 4 x 4 was 1.4x slower."""
     nz, ny, nx = shape_zyx
-    return (nx + 3) // 4, (ny + 3) // 4, (nz + 3) // 4
+    return (nx + 7) // 8, (ny + 3) // 4, (nz + 1) // 2
 
 
 def _res(shape_zyx: tuple) -> tuple[int, int, int]:
@@ -62,32 +61,32 @@ def area_sums(ctx: Context, grid: Grid, mesh_gpu: MeshUpload, two_sided: bool = 
 
 
 def pyramid(ctx: Context, grid: Grid, sums: moderngl.Buffer) -> tuple[list[moderngl.Buffer], list[moderngl.Buffer]]:
-    """The pyramid's levels as float buffers of 3 vec4 per cell, level 0 first, and each
-    level's list of non-empty cells (a uint count, then the cells' flat indices)."""
+    """The pyramid's levels, level 0 first, and each level's list of non-empty cells (a uint
+    count, then the cells' flat indices). Level 0 is ``sums`` itself, in fixed point; the
+    others are float buffers of 3 vec4 per cell. Only the buffers made here are the caller's."""
     shapes = level_shapes(grid.shape)
     shader = ctx.compute("bake/solid_angle_pool.comp")
     shader["u_inv_fixed_scale"].value = 1.0 / FIXED_SCALE
-    levels, lists = [], []
+    levels, lists = [sums], []
     try:
         for i, shape in enumerate(shapes):
             cells = int(np.prod(shape))
-            buf = ctx.gl.buffer(reserve=16 * VEC4_PER_CELL * cells)
-            levels.append(buf)
             listed = ctx.gl.buffer(reserve=4 * (1 + cells))
             lists.append(listed)
             listed.write(np.zeros(1, dtype=np.uint32).tobytes())  # the count; cells follow
-            fine = levels[-2] if i else buf
-            shader["u_from_fixed"].value = 0 if i else 1
+            if i:
+                levels.append(ctx.gl.buffer(reserve=16 * VEC4_PER_CELL * cells))
+            levels[i].bind_to_storage_buffer(2)          # unwritten at level 0
+            levels[max(i - 1, 0)].bind_to_storage_buffer(0)  # read from level 2 on
+            sums.bind_to_storage_buffer(1)               # read at levels 0 and 1
+            shader["u_mode"].value = min(i, 2)
             shader["u_fine_res"].value = _res(shapes[i - 1] if i else shape)
             shader["u_coarse_res"].value = _res(shape)
-            fine.bind_to_storage_buffer(0)
-            sums.bind_to_storage_buffer(1)
-            buf.bind_to_storage_buffer(2)
             listed.bind_to_storage_buffer(3)
             shader.run(*_groups(shape))
             ctx.gl.memory_barrier()
     except BaseException:
-        for b in levels + lists:
+        for b in levels[1:] + lists:
             b.release()
         raise
     return levels, lists
@@ -115,7 +114,7 @@ def propagate_sums(ctx: Context, grid: Grid, sums: moderngl.Buffer) -> moderngl.
     texture = None
     try:
         levels, lists = pyramid(ctx, grid, sums)
-        owned += levels + lists
+        owned += levels[1:] + lists
         args = gl.buffer(reserve=16)
         owned.append(args)
         args_shader = ctx.compute("bake/solid_angle_args.comp")
@@ -146,7 +145,7 @@ def propagate_sums(ctx: Context, grid: Grid, sums: moderngl.Buffer) -> moderngl.
             args_shader.run(1, 1, 1)
             gl.memory_barrier()  # the indirect dispatch reads the args (command barrier)
             kind = 2 if lvl == top else (0 if lvl == 0 else 1)
-            shader = ctx.compute("bake/solid_angle_scatter.comp", {"SA_KIND": kind})
+            shader = ctx.compute("bake/solid_angle_scatter.comp", {"SA_KIND": kind, "SA_FIXED_SOURCES": int(lvl == 0)})
             shader["u_src_res"].value = _res(shapes[lvl])
             shader["u_rec_res"].value = _res(rec_shape)
             shader["u_ratio"].value = ratio
@@ -158,7 +157,11 @@ def propagate_sums(ctx: Context, grid: Grid, sums: moderngl.Buffer) -> moderngl.
             shader["u_far"].value = FAR
             shader["u_reg"].value = REG
             shader["u_acc_scale"].value = ACC_SCALE
-            levels[lvl].bind_to_storage_buffer(0)
+            if lvl:
+                levels[lvl].bind_to_storage_buffer(0)
+            else:
+                shader["u_inv_fixed_scale"].value = 1.0 / FIXED_SCALE
+                sums.bind_to_storage_buffer(4)
             offsets.bind_to_storage_buffer(1)
             part.bind_to_storage_buffer(2)
             lists[lvl].bind_to_storage_buffer(3)

@@ -47,6 +47,14 @@ ACC_SCALE = float(1 << 22)
 OCTANT_SR = float(np.pi / 2)
 #: The most sources one receiver sums per level (the longest tap list; the top level has 8).
 MAX_TAPS = 250
+#: Bytes of one receiver's sums of one level (``SolidAnglePart`` in ``solid_angle_part.glsl``):
+#: F and B per octant, and the direction's low and high words.
+PART_BYTES = 4 * (8 + 8 + 4 + 4)
+#: GPU bytes per cell at the stage's peak, the last composition: the seeds' fixed-point sums
+#: (12 x u32), levels 1 and 0's sums (both on the volume's grid), the volume texture, and the
+#: rest of the pyramid, its source lists and the coarse result (3 vec4, 1 u32 and 5 vec4 per
+#: coarse cell, at most 1/7 of the volume's cells in all).
+DEVICE_BYTES_PER_CELL = 4 * 12 + 2 * PART_BYTES + 16 + 4 + (16 * 3 + 4 + 16 * 5) // 7
 #: Receiver offsets one scatter invocation runs over (the dispatch's z axis splits the list).
 SCATTER_CHUNK = 64
 
@@ -90,7 +98,8 @@ def taps(ratio: int, parity: tuple[int, int, int] = (0, 0, 0), reach: float = FA
 
 def tap_table(ratio: int, reach: float = FAR) -> tuple[np.ndarray, np.ndarray]:
     """All parities' taps concatenated (T, 3) and the start of each parity's run (9,);
-    parity index ``px + 2 py + 4 pz``. For ``ratio`` 1 the eight runs are the same list."""
+    parity index ``px + 2 py + 4 pz``. For ``ratio`` 1 only run 0 applies (every receiver is its
+    own parent, parity 0)."""
     runs = [taps(ratio, (p & 1, (p >> 1) & 1, (p >> 2) & 1), reach) for p in range(8)]
     start = np.zeros(9, dtype=np.int32)
     start[1:] = np.cumsum([len(r) for r in runs])

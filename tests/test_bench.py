@@ -28,9 +28,12 @@ def test_bench_speed_quick(tmp_path):
 
 
 def test_bench_stages(tmp_path):
-    r = run("bench", "stages", mesh_path("spot"), "-r", "8", "-n", "2", "--processes", "1")
+    r = run("bench", "stages", mesh_path("spot"), "-r", "8", "-n", "2", "--processes", "1",
+            "--propagation", "sweep", "solid-angle", "--raycast", "4")
     assert r.returncode == 0, r.stderr
     assert "| spot | 5856 | 8³ |" in r.stdout and "first compilation" in r.stdout
+    assert "| spot | 5856 | 8³ | solid-angle |" in r.stdout
+    assert "| solid-angle / sweep | raycast-4, ms |" in r.stdout and "| spot | 8³ |" in r.stdout
     assert "| prepare |" in r.stdout and "| prepared Mesh |" in r.stdout and "`aogpu bake spot.obj -r 8" in r.stdout
     assert "| gpu setup | host setup | gpu / host |" in r.stdout and "this device's default: host" in r.stdout
 

@@ -13,7 +13,9 @@ from aogpu.mesh import load_mesh
 from aogpu.options import BakeOptions
 from aogpu.propagate import area_sums
 from aogpu.reference import propagate as ref
-from aogpu.solid_angle import FIXED_SCALE, band_weight, level_shapes, tap_table
+from aogpu.bake import check_device
+from aogpu.solid_angle import (ACC_SCALE, FIXED_SCALE, MAX_TAPS, OCTANT_SR, PART_BYTES, band_weight, level_shapes,
+                               scatter_offsets, tap_table, taps)
 from aogpu.voxelize import grid_vertices, upload
 
 
@@ -110,3 +112,46 @@ def test_bad_propagation_is_refused(ctx):
         aogpu.bake(box, 8, bounds=bounds, context=ctx, propagation="solid-angle", keep_octants=True)
     with pytest.raises(GridError, match="unknown propagation"):
         aogpu.reference.bake(box, 8, bounds=bounds, propagation="rays")
+
+
+def test_scatter_is_deterministic(ctx):
+    """The scatter's sums are integer atomics in whatever order the sources run: bit-identical."""
+    mesh, bounds = _sphere()
+    first, second = (aogpu.bake(mesh, 20, bounds=bounds, context=ctx, propagation="solid-angle").data
+                     for _ in range(2))
+    assert first[..., 3].max() > 0.1
+    np.testing.assert_array_equal(first, second)
+
+
+def test_scatter_offsets_are_the_taps_seen_from_the_source():
+    """A source reaches exactly the receivers whose tap lists hold it, for both ratios."""
+    for ratio in (1, 2):
+        table, start = tap_table(ratio)
+        pairs = set()
+        for p in range(8 if ratio == 2 else 1):  # ratio 1: every receiver has parity 0
+            parity = np.array([p & 1, (p >> 1) & 1, (p >> 2) & 1])
+            for t in table[start[p]:start[p + 1]]:
+                pairs.add(tuple(parity - ratio * t))  # receiver ratio*(j - t) + parity, minus ratio*j
+        offsets = scatter_offsets(ratio)
+        assert len(offsets) == len(pairs) == len({tuple(o) for o in offsets})
+        assert {tuple(o) for o in offsets} == pairs
+
+
+def test_fixed_point_sums_cannot_overflow():
+    """Every source adds at most OCTANT_SR to a receiver's sum, MAX_TAPS of them per level."""
+    longest = max(len(taps(ratio, (p & 1, (p >> 1) & 1, p >> 2))) for ratio in (1, 2) for p in range(8))
+    assert longest == MAX_TAPS
+    assert MAX_TAPS * OCTANT_SR * ACC_SCALE < 2 ** 32
+
+
+def test_solid_angle_memory_is_checked_before_baking(ctx):
+    """Its per-cell sums are 3x the sweep's largest buffer: a grid the sweep holds within the
+    device's storage-buffer limit is refused for solid-angle, with a typed error, unbaked."""
+    box, bounds = _plate()
+    m = load_mesh(box)
+    n = int(np.ceil((ctx.max_storage_block_size / PART_BYTES) ** (1 / 3))) + 1
+    sweep = BakeOptions(resolution=n, bounds=bounds.tolist(), memory_budget="1T")
+    check_device(sweep, sweep.grid(m), ctx)
+    solid = BakeOptions(resolution=n, bounds=bounds.tolist(), memory_budget="1T", propagation="solid-angle")
+    with pytest.raises(GridError, match="storage buffer"):
+        check_device(solid, solid.grid(m), ctx)

@@ -24,6 +24,7 @@ from ..gl.context import Context
 from ..mesh import load_mesh
 from ..options import BakeOptions
 from ..voxelize import SETUPS, choose_setup, upload
+from .raycast import bake_raycast
 
 
 def _cold_start_here(backend: str | None) -> dict:
@@ -216,8 +217,38 @@ def format_table(rows: list[dict]) -> str:
     return "\n".join(lines)
 
 
+def against_raycast(rows: list[dict], meshes: Sequence[Path], rays: int) -> list[dict]:
+    """Per mesh and resolution of ``rows``: each propagation's whole bake (the ``total``
+    median), its ratio to the sweep's, and one ray-cast bake with ``rays`` rays per cell (the
+    issue-11 baseline; Embree on the CPU, one run: it takes seconds)."""
+    out = []
+    for path in meshes:
+        mesh = load_mesh(path)
+        for res in sorted({r["res"] for r in rows}):
+            mine = {r["propagation"]: r["total"] for r in rows if r["res"] == res and r["mesh"] == mesh.name}
+            t0 = time.perf_counter()
+            bake_raycast(mesh, res, rays=rays)
+            ray_ms = (time.perf_counter() - t0) * 1e3
+            out.append({"mesh": mesh.name, "res": res, "bakes": mine, "raycast": ray_ms})
+    return out
+
+
+def format_raycast_table(rows: list[dict], rays: int) -> str:
+    props = list(rows[0]["bakes"]) if rows else []
+    cols = ["mesh", "res"] + [f"{p}, ms" for p in props] + [f"{p} / sweep" for p in props if p != "sweep"]
+    cols += [f"raycast-{rays}, ms"] + [f"raycast-{rays} / {p}" for p in props]
+    lines = ["| " + " | ".join(cols) + " |", "|" + "|".join("---" for _ in cols) + "|"]
+    for r in rows:
+        b = r["bakes"]
+        cells = [r["mesh"], f"{r['res']}³"] + [f"{b[p]:.1f}" for p in props]
+        cells += [f"{b[p] / b['sweep']:.1f}×" for p in props if p != "sweep" and "sweep" in b]
+        cells += [f"{r['raycast']:.0f}"] + [f"{r['raycast'] / b[p]:.0f}×" for p in props]
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
 def main(meshes: Sequence[Path], resolutions: Sequence[int], repeats: int, backend: str | None,
-         processes: int = 5, propagations: Sequence[str] = ("sweep",)) -> str:
+         processes: int = 5, propagations: Sequence[str] = ("sweep",), raycast_rays: int = 0) -> str:
     rows, renderer = stage_table(meshes, resolutions, repeats, backend, propagations)
     ctx = Context(backend)
     try:
@@ -239,6 +270,9 @@ def main(meshes: Sequence[Path], resolutions: Sequence[int], repeats: int, backe
             format_wall_table(walls), "",
             f"triangle setup of the columns layout (upload), ms (median of {repeats}); this device's default: "
             f"{default_setup}", "", format_setup_table(setups)]
+    if raycast_rays > 0:
+        out += ["", f"whole bakes (the total column above) against one {raycast_rays}-ray ray-cast bake "
+                "(Embree, CPU)", "", format_raycast_table(against_raycast(rows, meshes, raycast_rays), raycast_rays)]
     if processes > 0:
         out += ["", f"whole processes, median of {processes}", "",
                 format_process_table(process_table(meshes, list(resolutions)[0], processes))]

@@ -10,6 +10,7 @@
 // which gathers the same (receiver, source) pairs.
 #include "lib/conventions.glsl"
 #include "bake/solid_angle_part.glsl"
+#include "bake/solid_angle_level.glsl"
 
 layout(local_size_x = 64) in;
 
@@ -17,7 +18,11 @@ layout(local_size_x = 64) in;
 #define SA_KIND 0   // 0 first, 1 middle, 2 top: aogpu.solid_angle.band_weight
 #endif
 
+#ifndef SA_FIXED_SOURCES
+#define SA_FIXED_SOURCES 0   // level 0: the seeds' fixed-point sums
+#endif
 layout(std430, binding = 0) readonly buffer Level { vec4 src[]; };   // [cell][3]
+layout(std430, binding = 4) readonly buffer Sums { uint sums[]; };   // [cell][12]
 layout(std430, binding = 1) readonly buffer Offsets { ivec4 offsets[]; };
 layout(std430, binding = 2) buffer Parts { SolidAnglePart parts[]; };  // [receiver]
 layout(std430, binding = 3) readonly buffer Sources { uint n_sources; uint sources[]; };
@@ -33,6 +38,7 @@ uniform float u_near;
 uniform float u_far;
 uniform float u_reg;
 uniform float u_acc_scale;
+uniform float u_inv_fixed_scale;
 #define SA_TIE 1e-3
 #define SA_OCTANT_SR 1.5707963267948966
 
@@ -86,9 +92,14 @@ void main()
         return;
     int cell = int(sources[index]);
     ivec3 j = ivec3(cell % u_src_res.x, (cell / u_src_res.x) % u_src_res.y, cell / (u_src_res.x * u_src_res.y));
-    vec4 p = src[cell * 3];
-    vec4 n = src[cell * 3 + 1];
-    vec3 at = src[cell * 3 + 2].xyz / p.w;   // centroid in the source cell, source cells
+#if SA_FIXED_SOURCES
+    LevelCell source = SA_FIXED_CELL(sums, cell, u_inv_fixed_scale);
+#else
+    LevelCell source = LevelCell(src[cell * 3], src[cell * 3 + 1], src[cell * 3 + 2]);
+#endif
+    vec4 p = source.p;
+    vec4 n = source.n;
+    vec3 at = source.m.xyz / p.w;   // centroid in the source cell, source cells
     vec3 signedArea = p.xyz - n.xyz;
     vec3 bothSides = min(p.xyz, n.xyz);
     vec3 face = vec3(u_cell.y * u_cell.z, u_cell.x * u_cell.z, u_cell.x * u_cell.y);
