@@ -17,9 +17,8 @@ import numpy as np
 from .gl.context import Context
 from .gl.dispatch import groups_for
 from .grid import PROPAGATIONS, Grid  # noqa: F401  (PROPAGATIONS re-exported)
-from .solid_angle import (ACC_SCALE, FAR, FIXED_SCALE, NEAR, PART_BYTES, REG, SCATTER_CHUNK, VEC4_PER_CELL,
-                          level_shapes,
-                          scatter_offsets, top_offsets)
+from .solid_angle import (ACC_SCALE, FAR, FIXED_SCALE, NEAR, PART_BYTES, REG, SCATTER_CHUNK, SPAN_MARGIN,
+                          VEC4_PER_CELL, level_shapes, top_offsets)
 from .voxelize import MeshUpload
 
 
@@ -46,17 +45,37 @@ def area_sums(ctx: Context, grid: Grid, mesh_gpu: MeshUpload, two_sided: bool = 
     ``mesh_gpu`` must be a ``"columns"`` upload."""
     sums = ctx.gl.buffer(reserve=4 * 12 * grid.n_cells)
     sums.clear()
-    if mesh_gpu.n_pairs:
-        shader = ctx.compute("bake/solid_angle_seeds.comp", {"AO_TWO_SIDED": int(bool(two_sided))})
-        shader["u_res"].value = grid.resolution
-        shader["u_pairs"].value = mesh_gpu.n_pairs
-        shader["u_triangles"].value = mesh_gpu.n_faces
-        shader["u_fixed_scale"].value = FIXED_SCALE
+    if not mesh_gpu.n_pairs:
+        return sums
+    # The pairs of triangles that need clipping (not strictly inside one cell): (pair, triangle).
+    clip = ctx.gl.buffer(reserve=16 + 8 * mesh_gpu.n_pairs)
+    args = ctx.gl.buffer(reserve=16)
+    try:
+        clip.write(np.zeros(4, dtype=np.uint32).tobytes())  # the count; entries follow
         mesh_gpu.buffers["triangles"].bind_to_storage_buffer(2)
         mesh_gpu.buffers["pair_start"].bind_to_storage_buffer(3)
         sums.bind_to_storage_buffer(0)
-        shader.run(*groups_for(mesh_gpu.n_pairs))
-        ctx.gl.memory_barrier()
+        clip.bind_to_storage_buffer(4)
+        for seed_pass in (0, 1):
+            shader = ctx.compute("bake/solid_angle_seeds.comp",
+                                 {"AO_TWO_SIDED": int(bool(two_sided)), "SA_SEED_PASS": seed_pass})
+            shader["u_res"].value = grid.resolution
+            shader["u_fixed_scale"].value = FIXED_SCALE
+            if seed_pass == 0:
+                shader["u_triangles"].value = mesh_gpu.n_faces
+                shader.run(*groups_for(mesh_gpu.n_faces))
+                ctx.gl.memory_barrier()
+                size = ctx.compute("bake/solid_angle_args.comp", {"SA_COUNT_BINDING": 4})
+                size["u_chunks"].value = 1
+                args.bind_to_storage_buffer(6)
+                size.run(1, 1, 1)
+                ctx.gl.memory_barrier()  # the indirect dispatch reads the args (command barrier)
+            else:
+                shader.run_indirect(args)
+                ctx.gl.memory_barrier()
+    finally:
+        clip.release()
+        args.release()
     return sums
 
 
@@ -120,37 +139,33 @@ def propagate_sums(ctx: Context, grid: Grid, sums: moderngl.Buffer) -> moderngl.
         args_shader = ctx.compute("bake/solid_angle_args.comp")
         tables = {}
 
-        def offsets_for(lvl: int, ratio: int) -> tuple[moderngl.Buffer, int]:
-            key = ("top", lvl) if lvl == top else (ratio,)
-            if key not in tables:
-                rows = top_offsets(shapes[lvl], ratio) if lvl == top else scatter_offsets(ratio)
-                padded = np.zeros((len(rows), 4), dtype=np.int32)
-                padded[:, :3] = rows
-                buf = gl.buffer(padded.tobytes())
-                owned.append(buf)
-                tables[key] = (buf, len(rows))
-            return tables[key]
-
         def scatter(lvl: int) -> moderngl.Buffer:
             """Level ``lvl``'s sources scattered to its receivers: their fixed-point sums."""
             ratio = 1 if lvl == 0 else 2
             rec_shape = shapes[lvl - 1] if lvl else shapes[0]
-            offsets, n_offsets = offsets_for(lvl, ratio)
+            kind = 2 if lvl == top else (0 if lvl == 0 else 1)
             part = gl.buffer(reserve=PART_BYTES * int(np.prod(rec_shape)))
             owned.append(part)
             part.clear()
-            args_shader["u_chunks"].value = -(-n_offsets // SCATTER_CHUNK)
+            shader = ctx.compute("bake/solid_angle_scatter.comp", {"SA_KIND": kind, "SA_FIXED_SOURCES": int(lvl == 0)})
+            if kind == 2:  # the top level: an offset table to every receiver, in chunks
+                offsets, n_offsets = offsets_for(lvl, ratio)
+                z_groups = -(-n_offsets // SCATTER_CHUNK)
+                shader["u_offsets"].value = n_offsets
+                shader["u_chunk"].value = SCATTER_CHUNK
+                offsets.bind_to_storage_buffer(1)
+            else:  # the ball of receivers within reach of each source, a z slice each
+                span = ratio * FAR + SPAN_MARGIN
+                z_groups = int(np.floor(2 * span)) + 1
+                shader["u_span"].value = span
+            args_shader["u_chunks"].value = z_groups
             lists[lvl].bind_to_storage_buffer(3)
             args.bind_to_storage_buffer(6)
             args_shader.run(1, 1, 1)
             gl.memory_barrier()  # the indirect dispatch reads the args (command barrier)
-            kind = 2 if lvl == top else (0 if lvl == 0 else 1)
-            shader = ctx.compute("bake/solid_angle_scatter.comp", {"SA_KIND": kind, "SA_FIXED_SOURCES": int(lvl == 0)})
             shader["u_src_res"].value = _res(shapes[lvl])
             shader["u_rec_res"].value = _res(rec_shape)
             shader["u_ratio"].value = ratio
-            shader["u_offsets"].value = n_offsets
-            shader["u_chunk"].value = SCATTER_CHUNK
             shader["u_cell"].value = tuple(float(c) for c in cell * 2 ** lvl)
             shader["u_face0"].value = tuple(float(f) for f in face0)
             shader["u_near"].value = NEAR
@@ -162,11 +177,20 @@ def propagate_sums(ctx: Context, grid: Grid, sums: moderngl.Buffer) -> moderngl.
             else:
                 shader["u_inv_fixed_scale"].value = 1.0 / FIXED_SCALE
                 sums.bind_to_storage_buffer(4)
-            offsets.bind_to_storage_buffer(1)
             part.bind_to_storage_buffer(2)
             lists[lvl].bind_to_storage_buffer(3)
             shader.run_indirect(args)
             return part
+
+        def offsets_for(lvl: int, ratio: int) -> tuple[moderngl.Buffer, int]:
+            if lvl not in tables:
+                rows = top_offsets(shapes[lvl], ratio)
+                padded = np.zeros((len(rows), 4), dtype=np.int32)
+                padded[:, :3] = rows
+                buf = gl.buffer(padded.tobytes())
+                owned.append(buf)
+                tables[lvl] = (buf, len(rows))
+            return tables[lvl]
 
         texture = gl.texture3d(grid.resolution, 4, dtype="f4")
         texture.filter = (moderngl.LINEAR, moderngl.LINEAR)

@@ -55,8 +55,12 @@ PART_BYTES = 4 * (8 + 8 + 4 + 4)
 #: rest of the pyramid, its source lists and the coarse result (3 vec4, 1 u32 and 5 vec4 per
 #: coarse cell, at most 1/7 of the volume's cells in all).
 DEVICE_BYTES_PER_CELL = 4 * 12 + 2 * PART_BYTES + 16 + 4 + (16 * 3 + 4 + 16 * 5) // 7
-#: Receiver offsets one scatter invocation runs over (the dispatch's z axis splits the list).
+#: Receiver offsets one scatter invocation of the top level runs over (the dispatch's z axis
+#: splits the list). Below the top, a source runs over the ball of receivers within FAR of its
+#: centroid, its radius widened by SPAN_MARGIN receiver cells so float rounding drops none
+#: (those beyond FAR have weight 0: the result is the taps' sum).
 SCATTER_CHUNK = 64
+SPAN_MARGIN = 0.01
 
 
 def level_shapes(shape: tuple[int, int, int]) -> list[tuple[int, int, int]]:
@@ -116,22 +120,12 @@ def top_taps(src_shape: tuple[int, int, int]) -> tuple[np.ndarray, np.ndarray]:
     return np.concatenate([t] * 8), start
 
 
-def scatter_offsets(ratio: int, reach: float = FAR) -> np.ndarray:
-    """The receivers a source cell ``j`` reaches, as offsets (O, 3) int32 (x, y, z) of the
-    receiver index from ``ratio * j``: exactly the (receiver, source) pairs of
-    :func:`tap_table`, seen from the source. The GPU scatters each non-empty source over
-    this list (most cells hold no surface, so gathering over taps is mostly empty reads)."""
-    if ratio == 1:
-        return np.ascontiguousarray(-taps(1, reach=reach))
-    runs = [np.array([p & 1, (p >> 1) & 1, (p >> 2) & 1], dtype=np.int32) - 2 * taps(2, (p & 1, (p >> 1) & 1, (p >> 2) & 1), reach)
-            for p in range(8)]
-    return np.ascontiguousarray(np.concatenate(runs).astype(np.int32))
-
-
 def top_offsets(src_shape: tuple[int, int, int], ratio: int) -> np.ndarray:
-    """Like :func:`scatter_offsets` for the top level, which reaches every receiver: all
-    offsets from ``ratio * j`` to a receiver of a grid ``ratio`` times finer than the level of
-    shape ``src_shape`` (nz, ny, nx), for every source ``j`` (receivers off the grid are skipped)."""
+    """The receivers a source ``j`` of the top level reaches (all of them): every offset
+    (O, 3) int32 (x, y, z) from ``ratio * j`` to a receiver of a grid ``ratio`` times finer
+    than the level of shape ``src_shape`` (nz, ny, nx), for every ``j`` (the GPU skips
+    receivers off the grid). Below the top the GPU scatters over the ball of receivers within
+    FAR of each source's centroid instead, a subset of its :func:`taps` pairs."""
     span = max(src_shape)
     r = np.arange(-ratio * (span - 1), ratio * span)
     t = np.stack(np.meshgrid(r, r, r, indexing="ij"), -1).reshape(-1, 3)[:, ::-1]

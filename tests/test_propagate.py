@@ -14,8 +14,8 @@ from aogpu.options import BakeOptions
 from aogpu.propagate import area_sums
 from aogpu.reference import propagate as ref
 from aogpu.bake import check_device
-from aogpu.solid_angle import (ACC_SCALE, FIXED_SCALE, MAX_TAPS, OCTANT_SR, PART_BYTES, band_weight, level_shapes,
-                               scatter_offsets, tap_table, taps)
+from aogpu.solid_angle import (ACC_SCALE, FAR, FIXED_SCALE, MAX_TAPS, OCTANT_SR, PART_BYTES, band_weight, level_shapes,
+                               tap_table, taps)
 from aogpu.voxelize import grid_vertices, upload
 
 
@@ -123,18 +123,21 @@ def test_scatter_is_deterministic(ctx):
     np.testing.assert_array_equal(first, second)
 
 
-def test_scatter_offsets_are_the_taps_seen_from_the_source():
-    """A source reaches exactly the receivers whose tap lists hold it, for both ratios."""
+def test_the_scatter_ball_lies_within_the_taps(rng):
+    """The GPU scatters a source to the receivers within FAR of its centroid (the rest have
+    weight 0). Each of those pairs is one the reference gathers over its taps: the sums agree."""
     for ratio in (1, 2):
         table, start = tap_table(ratio)
-        pairs = set()
+        pairs = set()  # receiver offsets from ratio * j whose taps hold source j
         for p in range(8 if ratio == 2 else 1):  # ratio 1: every receiver has parity 0
             parity = np.array([p & 1, (p >> 1) & 1, (p >> 2) & 1])
-            for t in table[start[p]:start[p + 1]]:
-                pairs.add(tuple(parity - ratio * t))  # receiver ratio*(j - t) + parity, minus ratio*j
-        offsets = scatter_offsets(ratio)
-        assert len(offsets) == len(pairs) == len({tuple(o) for o in offsets})
-        assert {tuple(o) for o in offsets} == pairs
+            pairs |= {tuple(parity - ratio * t) for t in table[start[p]:start[p + 1]]}
+        span = int(np.ceil(ratio * FAR)) + 1
+        grid = np.stack(np.meshgrid(*[np.arange(-span, span + ratio)] * 3, indexing="ij"), -1).reshape(-1, 3)
+        for at in rng.random((200, 3)):  # centroids anywhere in the source cell
+            rho = np.linalg.norm(at - (grid + 0.5) / ratio, axis=1)
+            inside = grid[(rho < FAR) & ((ratio == 2) | np.any(grid != 0, axis=1))]
+            assert {tuple(o) for o in inside} <= pairs
 
 
 def test_fixed_point_sums_cannot_overflow():

@@ -1,10 +1,14 @@
 #version 430
-// Solid-angle propagation: the indirect dispatch of one level's scatter from the length of
-// its list of sources (solid_angle_pool.comp): work groups of 64 sources on x and y (each at
-// most 65535, as aogpu.gl.dispatch.dispatch_2d splits them), chunks of receiver offsets on z.
+// Solid-angle propagation: an indirect dispatch from the length of a list, the first uint of
+// the buffer at SA_COUNT_BINDING: a level's sources (solid_angle_pool.comp) for its scatter,
+// or the pairs to clip (solid_angle_seeds.comp). Work groups of 64 entries on x and y (each
+// at most 65535, as aogpu.gl.dispatch.dispatch_2d splits them), u_chunks on z.
 layout(local_size_x = 1) in;
 
-layout(std430, binding = 3) readonly buffer Sources { uint n_sources; uint sources[]; };
+#ifndef SA_COUNT_BINDING
+#define SA_COUNT_BINDING 3
+#endif
+layout(std430, binding = SA_COUNT_BINDING) readonly buffer List { uint n_sources; };
 layout(std430, binding = 6) writeonly buffer Args { uvec4 args; };
 
 uniform uint u_chunks;

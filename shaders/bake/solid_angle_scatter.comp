@@ -32,6 +32,7 @@ uniform ivec3 u_rec_res;
 uniform int u_ratio;
 uniform int u_offsets;
 uniform int u_chunk;
+uniform float u_span;    // receiver cells: ratio * FAR and a margin
 uniform vec3 u_cell;     // source cell size, mesh units
 uniform vec3 u_face0;    // level-0 face areas (yz, xz, xy)
 uniform float u_near;
@@ -85,6 +86,55 @@ void addDirection(int r, int axis, float value)
         atomicAdd(parts[r].dirHigh[axis], high);
 }
 
+// Source j (centroid `at` in the cell, source cells; area parts) onto receiver r.
+void addPair(ivec3 j, ivec3 r, vec3 at, vec3 signedArea, vec3 bothSides, vec3 face)
+{
+    ivec3 o = r - u_ratio * j;
+    // Toward the source from the receiver's centre, (o + 0.5) / ratio source cells from j.
+    vec3 offset = at - (vec3(o) + 0.5) / float(u_ratio);
+    float weight = bandWeight(length(offset));
+    if (weight == 0.0)
+        return;
+    vec3 w = offset * u_cell;
+    float r2 = dot(w, w);
+    vec3 q = vec3(r2) + u_reg * u_face0;
+    vec3 k = face * w / (q * sqrt(q));
+    float kd = dot(k, signedArea);
+    float km = dot(abs(k), bothSides);
+    float f = min((max(0.0, -kd) + km) * weight, SA_OCTANT_SR);
+    float b = min((max(0.0, kd) + km) * weight, SA_OCTANT_SR);
+    int rec = (r.z * u_rec_res.y + r.y) * u_rec_res.x + r.x;
+    // The octant of the direction toward the source (bit set where that component is
+    // positive). A source on an octant's boundary plane (within SA_TIE cells: symmetric
+    // scenes put many there, and float rounding must not pick the side) is shared
+    // equally by the octants that meet there.
+    bvec3 tie = lessThan(abs(offset), vec3(SA_TIE));
+    ivec3 bit = ivec3(greaterThan(w, vec3(0.0)));
+    if (!any(tie)) {
+        int oct = bit.x + 2 * bit.y + 4 * bit.z;
+        int qf = fixedPoint(f), qb = fixedPoint(b);
+        if (qf != 0)
+            atomicAdd(parts[rec].front[oct], uint(qf));
+        if (qb != 0)
+            atomicAdd(parts[rec].back[oct], uint(qb));
+    } else {
+        for (int oct = 0; oct < 8; ++oct) {
+            ivec3 ob = ivec3(oct & 1, (oct >> 1) & 1, oct >> 2);
+            vec3 s = mix(vec3(equal(ob, bit)), vec3(0.5), tie);
+            float share = s.x * s.y * s.z;
+            int qf = fixedPoint(f * share), qb = fixedPoint(b * share);
+            if (qf != 0)
+                atomicAdd(parts[rec].front[oct], uint(qf));
+            if (qb != 0)
+                atomicAdd(parts[rec].back[oct], uint(qb));
+        }
+    }
+    vec3 d = w * (0.5 * (f + b) * inversesqrt(max(r2, 1e-30)));  // w = 0: k = 0, nothing
+    addDirection(rec, 0, d.x);
+    addDirection(rec, 1, d.y);
+    addDirection(rec, 2, d.z);
+}
+
 void main()
 {
     uint index = (gl_WorkGroupID.y * gl_NumWorkGroups.x + gl_WorkGroupID.x) * 64u + gl_LocalInvocationIndex;
@@ -97,61 +147,42 @@ void main()
 #else
     LevelCell source = LevelCell(src[cell * 3], src[cell * 3 + 1], src[cell * 3 + 2]);
 #endif
-    vec4 p = source.p;
-    vec4 n = source.n;
-    vec3 at = source.m.xyz / p.w;   // centroid in the source cell, source cells
-    vec3 signedArea = p.xyz - n.xyz;
-    vec3 bothSides = min(p.xyz, n.xyz);
+    vec3 at = source.m.xyz / source.p.w;   // centroid in the source cell, source cells
+    vec3 signedArea = source.p.xyz - source.n.xyz;
+    vec3 bothSides = min(source.p.xyz, source.n.xyz);
     vec3 face = vec3(u_cell.y * u_cell.z, u_cell.x * u_cell.z, u_cell.x * u_cell.y);
+#if SA_KIND == 2
+    // The top level reaches every receiver: the offset table, in chunks along z.
     int first = int(gl_WorkGroupID.z) * u_chunk;
     int last = min(first + u_chunk, u_offsets);
     for (int i = first; i < last; ++i) {
-        ivec3 o = offsets[i].xyz;
-        ivec3 r = u_ratio * j + o;
-        if (any(lessThan(r, ivec3(0))) || any(greaterThanEqual(r, u_rec_res)))
-            continue;
-        // Toward the source from the receiver's centre, (o + 0.5) / ratio source cells from j.
-        vec3 offset = at - (vec3(o) + 0.5) / float(u_ratio);
-        float weight = bandWeight(length(offset));
-        if (weight == 0.0)
-            continue;
-        vec3 w = offset * u_cell;
-        float r2 = dot(w, w);
-        vec3 q = vec3(r2) + u_reg * u_face0;
-        vec3 k = face * w / (q * sqrt(q));
-        float kd = dot(k, signedArea);
-        float km = dot(abs(k), bothSides);
-        float f = min((max(0.0, -kd) + km) * weight, SA_OCTANT_SR);
-        float b = min((max(0.0, kd) + km) * weight, SA_OCTANT_SR);
-        int rec = (r.z * u_rec_res.y + r.y) * u_rec_res.x + r.x;
-        // The octant of the direction toward the source (bit set where that component is
-        // positive). A source on an octant's boundary plane (within SA_TIE cells: symmetric
-        // scenes put many there, and float rounding must not pick the side) is shared
-        // equally by the octants that meet there.
-        bvec3 tie = lessThan(abs(offset), vec3(SA_TIE));
-        ivec3 bit = ivec3(greaterThan(w, vec3(0.0)));
-        if (!any(tie)) {
-            int oct = bit.x + 2 * bit.y + 4 * bit.z;
-            int qf = fixedPoint(f), qb = fixedPoint(b);
-            if (qf != 0)
-                atomicAdd(parts[rec].front[oct], uint(qf));
-            if (qb != 0)
-                atomicAdd(parts[rec].back[oct], uint(qb));
-        } else {
-            for (int oct = 0; oct < 8; ++oct) {
-                ivec3 ob = ivec3(oct & 1, (oct >> 1) & 1, oct >> 2);
-                vec3 s = mix(vec3(equal(ob, bit)), vec3(0.5), tie);
-                float share = s.x * s.y * s.z;
-                int qf = fixedPoint(f * share), qb = fixedPoint(b * share);
-                if (qf != 0)
-                    atomicAdd(parts[rec].front[oct], uint(qf));
-                if (qb != 0)
-                    atomicAdd(parts[rec].back[oct], uint(qb));
-            }
-        }
-        vec3 d = w * (0.5 * (f + b) * inversesqrt(max(r2, 1e-30)));  // w = 0: k = 0, nothing
-        addDirection(rec, 0, d.x);
-        addDirection(rec, 1, d.y);
-        addDirection(rec, 2, d.z);
+        ivec3 r = u_ratio * j + offsets[i].xyz;
+        if (all(greaterThanEqual(r, ivec3(0))) && all(lessThan(r, u_rec_res)))
+            addPair(j, r, at, signedArea, bothSides, face);
     }
+#else
+    // Only receivers within FAR source cells of the centroid have a weight: the ball of
+    // radius u_span receiver cells around it (a little more than ratio * FAR, so float
+    // rounding loses none), one z slice per invocation, rows of x spans. The ratio-1 level
+    // leaves the source's own cell out, as its taps do (aogpu.solid_angle.taps).
+    vec3 centre = float(u_ratio) * (vec3(j) + at) - 0.5;   // in receiver indices
+    int z = int(ceil(centre.z - u_span)) + int(gl_WorkGroupID.z);
+    float dz = float(z) - centre.z;
+    float slab = u_span * u_span - dz * dz;
+    if (z < 0 || z >= u_rec_res.z || slab < 0.0)
+        return;
+    float hy = sqrt(slab);
+    int y0 = max(int(ceil(centre.y - hy)), 0), y1 = min(int(floor(centre.y + hy)), u_rec_res.y - 1);
+    for (int y = y0; y <= y1; ++y) {
+        float dy = float(y) - centre.y;
+        float hx = sqrt(max(slab - dy * dy, 0.0));
+        int x0 = max(int(ceil(centre.x - hx)), 0), x1 = min(int(floor(centre.x + hx)), u_rec_res.x - 1);
+        for (int x = x0; x <= x1; ++x) {
+            ivec3 r = ivec3(x, y, z);
+            if (u_ratio == 1 && r == j)
+                continue;
+            addPair(j, r, at, signedArea, bothSides, face);
+        }
+    }
+#endif
 }

@@ -1,10 +1,16 @@
 #version 430
 // Solid-angle propagation, level 0: the clipped area of each triangle in each cell it
-// touches, summed per cell. One invocation per (triangle, grid column) pair, laid out like
-// voxelize_columns.comp (same upload). Per touched cell the triangle is clipped to the cell
-// (Sutherland-Hodgman, six faces) and the cell gets, in fixed point by uint atomicAdd:
-// the positive and negative parts of the clipped area vector (grid units), the area, and
-// area * centroid from the cell's low corner. Mirrors aogpu.reference.propagate.area_seeds.
+// touches, summed per cell: the cell gets, in fixed point by uint atomicAdd, the positive and
+// negative parts of the clipped area vector (grid units), the area, and area * centroid from
+// the cell's low corner. Mirrors aogpu.reference.propagate.area_seeds. Two passes over the
+// columns voxeliser's upload (voxelize_columns.comp):
+//   SA_SEED_PASS 0, one invocation per triangle: a triangle strictly inside one cell (most of
+//     a fine mesh's) is added whole, with no clipping; every other triangle's (triangle,
+//     grid column) pairs are appended to a list;
+//   SA_SEED_PASS 1, one invocation per listed pair: per touched cell of the column the
+//     triangle is clipped to the cell (Sutherland-Hodgman, six faces).
+// Split so the clipper's arrays, which llvmpipe keeps in scratch memory, and a SIMD group's
+// slowest lane are paid only by the triangles that need them.
 #include "bake/voxelize_common.glsl"
 
 layout(local_size_x = 64) in;
@@ -19,13 +25,16 @@ struct Triangle {
 layout(std430, binding = 2) readonly buffer Triangles { Triangle tris[]; };
 layout(std430, binding = 3) readonly buffer PairStart { uint pairStart[]; };  // F + 1 entries
 layout(std430, binding = 0) buffer Sums { uint sums[]; };                     // [cell][12], fixed point
+layout(std430, binding = 4) buffer Clip { uint n_clip; uint pad_[3]; uvec2 clip[]; };  // (pair, triangle)
 
-uniform uint u_pairs;
 uniform int u_triangles;
 uniform float u_fixed_scale;
 
 #ifndef AO_TWO_SIDED
 #define AO_TWO_SIDED 0
+#endif
+#ifndef SA_SEED_PASS
+#define SA_SEED_PASS 1
 #endif
 
 // depthOf(p, axis) comes from bake/voxelize_common.glsl.
@@ -37,16 +46,68 @@ void addFixed(int base, int channel, float value)
         atomicAdd(sums[base + channel], q);
 }
 
+// One triangle of a (clipped) polygon into its area vector, area and moment.
+void addTriangle(vec3 p0, vec3 p1, vec3 p2, inout vec3 areaVec, inout float area, inout vec3 moment)
+{
+    vec3 cr = 0.5 * cross(p1 - p0, p2 - p0);
+    float ai = length(cr);
+    areaVec += cr;
+    area += ai;
+    moment += ai * (p0 + p1 + p2) * (1.0 / 3.0);
+}
+
+void addToCell(ivec3 cell, vec3 areaVec, float area, vec3 moment)
+{
+    if (area <= 0.0)
+        return;
+    int base = ((cell.z * u_res.y + cell.y) * u_res.x + cell.x) * 12;
+#if AO_TWO_SIDED
+    vec3 pos = abs(areaVec), neg = abs(areaVec);
+#else
+    vec3 pos = max(areaVec, 0.0), neg = max(-areaVec, 0.0);
+#endif
+    vec3 m = moment - area * vec3(cell);  // area * (centroid - corner)
+    for (int i = 0; i < 3; ++i) {
+        addFixed(base, i, pos[i]);
+        addFixed(base, 4 + i, neg[i]);
+        addFixed(base, 8 + i, max(m[i], 0.0));
+    }
+    addFixed(base, 3, area);
+}
+
+#if SA_SEED_PASS == 0
 void main()
 {
-    uint pair = gl_GlobalInvocationID.x + gl_GlobalInvocationID.y * gl_NumWorkGroups.x * gl_WorkGroupSize.x;
-    if (pair >= u_pairs)
+    uint tri = gl_GlobalInvocationID.x + gl_GlobalInvocationID.y * gl_NumWorkGroups.x * gl_WorkGroupSize.x;
+    if (tri >= uint(u_triangles))
         return;
-    int lo = 0, hi = u_triangles - 1;
-    while (lo < hi) {
-        int mid = (lo + hi + 1) >> 1;
-        if (pairStart[mid] <= pair) lo = mid; else hi = mid - 1;
+    Triangle t = tris[tri];
+    vec3 lo = min(t.a.xyz, min(t.b.xyz, t.c.xyz)), hi = max(t.a.xyz, max(t.b.xyz, t.c.xyz));
+    vec3 cellLo = floor(lo);
+    // Strictly inside: a vertex on a cell face may give a neighbour a (degenerate or, in the
+    // face's plane, whole) share through the clipper, so such triangles take that path.
+    if (all(equal(cellLo, floor(hi))) && all(greaterThan(lo, cellLo)) && all(greaterThanEqual(cellLo, vec3(0.0)))
+        && all(lessThan(cellLo, vec3(u_res)))) {
+        vec3 areaVec = vec3(0.0);
+        float area = 0.0;
+        vec3 moment = vec3(0.0);
+        addTriangle(t.a.xyz, t.b.xyz, t.c.xyz, areaVec, area, moment);
+        addToCell(ivec3(cellLo), areaVec, area, moment);
+        return;
     }
+    uint first = pairStart[tri], count = pairStart[tri + 1u] - first;
+    uint at = atomicAdd(n_clip, count);
+    for (uint i = 0u; i < count; ++i)
+        clip[at + i] = uvec2(first + i, tri);
+}
+#else
+void main()
+{
+    uint entry = (gl_WorkGroupID.y * gl_NumWorkGroups.x + gl_WorkGroupID.x) * 64u + gl_LocalInvocationIndex;
+    if (entry >= n_clip)
+        return;
+    uint pair = clip[entry].x;
+    int lo = int(clip[entry].y);
     Triangle t = tris[lo];
     int axis = int(t.a.w);
     int local = int(pair - pairStart[lo]);
@@ -88,27 +149,9 @@ void main()
         vec3 areaVec = vec3(0.0);
         float area = 0.0;
         vec3 moment = vec3(0.0);
-        for (int i = 1; i + 1 < count; ++i) {
-            vec3 cr = 0.5 * cross(poly[i] - poly[0], poly[i + 1] - poly[0]);
-            float ai = length(cr);
-            areaVec += cr;
-            area += ai;
-            moment += ai * (poly[0] + poly[i] + poly[i + 1]) * (1.0 / 3.0);
-        }
-        if (area <= 0.0)
-            continue;
-        int base = ((cell.z * u_res.y + cell.y) * u_res.x + cell.x) * 12;
-#if AO_TWO_SIDED
-        vec3 pos = abs(areaVec), neg = abs(areaVec);
-#else
-        vec3 pos = max(areaVec, 0.0), neg = max(-areaVec, 0.0);
-#endif
-        vec3 m = moment - area * vec3(cell);  // area * (centroid - corner)
-        for (int i = 0; i < 3; ++i) {
-            addFixed(base, i, pos[i]);
-            addFixed(base, 4 + i, neg[i]);
-            addFixed(base, 8 + i, max(m[i], 0.0));
-        }
-        addFixed(base, 3, area);
+        for (int i = 1; i + 1 < count; ++i)
+            addTriangle(poly[0], poly[i], poly[i + 1], areaVec, area, moment);
+        addToCell(cell, areaVec, area, moment);
     }
 }
+#endif
