@@ -62,17 +62,9 @@ def _solid_angle_within(ctx, res, placement, tolerance):
     assert max(abs(e) for e in errors) <= tolerance, (placement, np.round(errors, 3))
 
 
+@pytest.mark.parametrize("res", [32, 64])
 @pytest.mark.parametrize("placement", PLACEMENTS)
-def test_solid_angle_plate_within_goal_32(ctx, placement):
-    _solid_angle_within(ctx, 32, placement, 0.03)
-
-
-@pytest.mark.stress
-@pytest.mark.parametrize("placement", PLACEMENTS)
-def test_solid_angle_plate_64(ctx, placement):
-    # 16 bakes at 64^3 take minutes on llvmpipe: behind the stress marker.
-    _solid_angle_within(ctx, 64, placement, SOLID_ANGLE_64_TOLERANCE)
-
-
-#: Measured at 64^3 (BENCHMARKS.md, plate test); see the note in issue 11.
-SOLID_ANGLE_64_TOLERANCE = 0.03
+def test_solid_angle_plate_within_goal(ctx, res, placement):
+    # The issue's goal, +-0.03 of the truth. 64^3 joined the default suite once the scatter
+    # made its 16 bakes take seconds on llvmpipe (the gather took minutes).
+    _solid_angle_within(ctx, res, placement, 0.03)
