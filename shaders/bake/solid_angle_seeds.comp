@@ -131,6 +131,9 @@ void main()
             int ax = plane >> 1;
             float bound = float(cell[ax]) + float(plane & 1);
             float sgn = (plane & 1) == 0 ? 1.0 : -1.0;
+            // A plane all three corners are inside of leaves the polygon as it is.
+            if (min((a[ax] - bound) * sgn, min((b[ax] - bound) * sgn, (c[ax] - bound) * sgn)) >= 0.0)
+                continue;
             int n = 0;
             for (int i = 0; i < count; ++i) {
                 vec3 p = poly[i];
