@@ -26,7 +26,7 @@ import moderngl
 import numpy as np
 
 from .gl.context import Context
-from .gl.dispatch import groups_for
+from .gl.dispatch import cell_groups, groups_for
 from .grid import Grid, N_OCTANTS
 from .mesh import Mesh
 from .sweep import _local_size, diagonal_chunks
@@ -204,7 +204,7 @@ def distance(ctx: Context, grid: Grid, columns: MeshUpload, covered: moderngl.Bu
         gl.memory_barrier()
 
         # 3. resolve: nearest occupied cell, first triangle estimate
-        groups = ((nx + 3) // 4, (ny + 3) // 4, (nz + 3) // 4)
+        groups = cell_groups((nx, ny, nz))
         buf["nearest_cell"].bind_to_storage_buffer(6)
         buf["best_triangle"].bind_to_storage_buffer(7)
         shader = ctx.compute("bake/distance_resolve.comp")

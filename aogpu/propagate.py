@@ -15,7 +15,7 @@ import moderngl
 import numpy as np
 
 from .gl.context import Context
-from .gl.dispatch import groups_for
+from .gl.dispatch import cell_groups, groups_for
 from .grid import PROPAGATIONS, Grid  # noqa: F401  (PROPAGATIONS re-exported)
 from .solid_angle import (ACC_SCALE, FAR, FIXED_SCALE, NEAR, PART_BYTES, REG, SCATTER_CHUNK, SPAN_MARGIN,
                           VEC4_PER_CELL, level_shapes, top_offsets)
@@ -30,10 +30,8 @@ def _field_texture(gl: moderngl.Context, shape_zyx: tuple) -> moderngl.Texture3D
 
 
 def _groups(shape_zyx: tuple) -> tuple[int, int, int]:
-    """Work groups of 8 x 4 x 2 (the pool's and the composition's local size) over a level.
-    Eight along x keeps a SIMD row of llvmpipe on consecutive cells: 4 x 4 x 4 was 1.4x slower."""
-    nz, ny, nx = shape_zyx
-    return (nx + 7) // 8, (ny + 3) // 4, (nz + 1) // 2
+    """The per-cell work groups (:data:`aogpu.gl.dispatch.CELL_GROUP`) over a level (nz, ny, nx)."""
+    return cell_groups(_res(shape_zyx))
 
 
 def _res(shape_zyx: tuple) -> tuple[int, int, int]:

@@ -8,6 +8,7 @@ multiples of what one bake allocates, so a per-bake leak fails while allocator n
 from __future__ import annotations
 
 import os
+import re
 import subprocess
 import sys
 import textwrap
@@ -20,6 +21,8 @@ import trimesh
 
 import aogpu
 from aogpu.gl.context import MAX_KEPT
+from aogpu.gl.dispatch import CELL_GROUP, cell_groups
+from aogpu.gl.shaders import shader_root
 from aogpu.render.renderer import Renderer
 from aogpu.render.scene import Camera, Scene, SceneObject
 
@@ -325,3 +328,11 @@ def test_a_released_renderer_or_a_stale_framebuffer_does_not_break_the_next_rast
     assert np.array_equal(aogpu.bake(mesh, 8, context=ctx, voxelize_method="raster").data, want.data)
     with Renderer((8, 8), ctx):  # making one is safe too
         pass
+
+
+def test_cell_group_matches_its_shader_include():
+    """The per-cell passes' work-group shape is written twice, in Python and GLSL: the same."""
+    text = (shader_root() / "bake" / "cell_group.glsl").read_text()
+    found = re.search(r"local_size_x = (\d+), local_size_y = (\d+), local_size_z = (\d+)", text)
+    assert found and tuple(int(g) for g in found.groups()) == CELL_GROUP
+    assert cell_groups((64, 64, 64)) == (8, 16, 32) and cell_groups((9, 5, 3)) == (2, 2, 2)

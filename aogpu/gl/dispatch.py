@@ -20,3 +20,12 @@ def dispatch_2d(groups: int) -> tuple[int, int, int]:
 def groups_for(invocations: int, local_size: int = 64) -> tuple[int, int, int]:
     """:func:`dispatch_2d` for ``invocations`` in work groups of ``local_size``."""
     return dispatch_2d(-(-invocations // local_size))
+
+
+#: Work-group shape (x, y, z) of the per-cell passes, as ``shaders/bake/cell_group.glsl``.
+CELL_GROUP = (8, 4, 2)
+
+
+def cell_groups(resolution: tuple[int, int, int]) -> tuple[int, int, int]:
+    """Work groups of :data:`CELL_GROUP` covering a grid of ``resolution`` (nx, ny, nz) cells."""
+    return tuple(-(-int(n) // g) for n, g in zip(resolution, CELL_GROUP))

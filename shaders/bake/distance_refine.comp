@@ -4,7 +4,7 @@
 // distance in mesh units, negative inside when the mesh is closed (winding number != 0).
 #include "bake/distance_common.glsl"
 
-layout(local_size_x = 4, local_size_y = 4, local_size_z = 4) in;
+#include "bake/cell_group.glsl"
 
 layout(std430, binding = 7) readonly buffer BestTriangle { uint bestTriangle[]; };
 layout(std430, binding = 8) readonly buffer MetricTriangles { MetricTriangle metricTris[]; };

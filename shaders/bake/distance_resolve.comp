@@ -4,7 +4,7 @@
 // nearest the cell centre (the first estimate of the distance to the surface).
 #include "bake/distance_common.glsl"
 
-layout(local_size_x = 4, local_size_y = 4, local_size_z = 4) in;
+#include "bake/cell_group.glsl"
 
 layout(std430, binding = 1) readonly buffer Nearest { int nearest[]; };        // [o][z][y][x], packed
 layout(std430, binding = 5) readonly buffer SeedTriangle { uint seedTriangle[]; };

@@ -10,7 +10,7 @@
 #include "lib/conventions.glsl"
 #include "bake/solid_angle_part.glsl"
 
-layout(local_size_x = 8, local_size_y = 4, local_size_z = 2) in;
+#include "bake/cell_group.glsl"
 
 #ifndef SA_ACC
 #define SA_ACC 0

@@ -9,7 +9,7 @@
 // aogpu.reference.propagate.pool.
 #include "bake/solid_angle_level.glsl"
 
-layout(local_size_x = 8, local_size_y = 4, local_size_z = 2) in;
+#include "bake/cell_group.glsl"
 
 layout(std430, binding = 0) readonly buffer Fine { vec4 fine[]; };
 layout(std430, binding = 1) readonly buffer Sums { uint sums[]; };
