@@ -5,8 +5,8 @@
 cells (``solid_angle_pool.comp``) and, per level from the top down, the solid angle of each
 listed cell's surface scattered to the receivers within reach (``solid_angle_scatter.comp``,
 an indirect dispatch sized by ``solid_angle_args.comp``), composed over the coarser levels'
-upsampled result (``solid_angle_compose.comp``); the last composition writes the texture. It replaces voxelise, sweep and encode; the numpy
-mirror is :mod:`aogpu.reference.propagate`.
+upsampled result (``solid_angle_compose.comp``); the last composition writes the texture.
+It replaces voxelise, sweep and encode; the numpy mirror is :mod:`aogpu.reference.propagate`.
 """
 
 from __future__ import annotations
@@ -63,10 +63,10 @@ def area_sums(ctx: Context, grid: Grid, mesh_gpu: MeshUpload, two_sided: bool = 
                 shader["u_triangles"].value = mesh_gpu.n_faces
                 shader.run(*groups_for(mesh_gpu.n_faces))
                 ctx.gl.memory_barrier()
-                size = ctx.compute("bake/solid_angle_args.comp", {"SA_COUNT_BINDING": 4})
-                size["u_chunks"].value = 1
+                sizing = ctx.compute("bake/solid_angle_args.comp", {"SA_COUNT_BINDING": 4})
+                sizing["u_chunks"].value = 1
                 args.bind_to_storage_buffer(6)
-                size.run(1, 1, 1)
+                sizing.run(1, 1, 1)
                 ctx.gl.memory_barrier()  # the indirect dispatch reads the args (command barrier)
             else:
                 shader.run_indirect(args)
@@ -196,10 +196,9 @@ def propagate_sums(ctx: Context, grid: Grid, sums: moderngl.Buffer) -> moderngl.
         coarse = None
         coarse_shape = None
         # Levels top..2 leave their composed result on the next grid down; levels 1 and 0
-        # (both on the volume's grid) are composed in one pass that writes the texture.
-        for lvl in range(top, -1, -1):
-            if lvl == 0 and top >= 1:
-                break
+        # (both on the volume's grid) are composed in one pass that writes the texture (a
+        # one-level pyramid, top 0, composes level 0 alone).
+        for lvl in range(top, 0 if top else -1, -1):
             final = lvl <= 1
             rec_shape = shapes[lvl - 1] if lvl else shapes[0]
             part = scatter(lvl)

@@ -8,12 +8,12 @@ import pytest
 import trimesh
 
 import aogpu
+from aogpu.bake import check_device
 from aogpu.errors import GridError
 from aogpu.mesh import load_mesh
 from aogpu.options import BakeOptions
 from aogpu.propagate import area_sums
 from aogpu.reference import propagate as ref
-from aogpu.bake import check_device
 from aogpu.solid_angle import (ACC_SCALE, FAR, FIXED_SCALE, MAX_TAPS, OCTANT_SR, PART_BYTES, band_weight, level_shapes,
                                tap_table, taps)
 from aogpu.voxelize import grid_vertices, upload
@@ -148,8 +148,8 @@ def test_fixed_point_sums_cannot_overflow():
 
 
 def test_solid_angle_memory_is_checked_before_baking(ctx):
-    """Its per-cell sums are 3x the sweep's largest buffer: a grid the sweep holds within the
-    device's storage-buffer limit is refused for solid-angle, with a typed error, unbaked."""
+    """Its level sums (24 u32 per cell) are 3x the sweep's largest buffer: a grid the sweep
+    holds within the device's storage-buffer limit is refused for solid-angle, typed, unbaked."""
     box, bounds = _plate()
     m = load_mesh(box)
     n = int(np.ceil((ctx.max_storage_block_size / PART_BYTES) ** (1 / 3))) + 1

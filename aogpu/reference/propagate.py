@@ -106,7 +106,6 @@ def pool(level: np.ndarray) -> np.ndarray:
 #: Channels of a level's result per cell: the front- and back-facing solid angle per octant
 #: (F_0..7, B_0..7, in steradians) and the solid-angle-weighted direction D (xyz, then 0).
 RESULT_CHANNELS = 20
-_OCTANT_SR = OCTANT_SR
 
 
 def level_sum(src: np.ndarray, cell: np.ndarray, face0: np.ndarray, rec_shape: tuple, ratio: int,
@@ -180,10 +179,10 @@ def level_sum(src: np.ndarray, cell: np.ndarray, face0: np.ndarray, rec_shape: t
 def compose(part: np.ndarray, acc: np.ndarray) -> np.ndarray:
     """One level's part over the coarser levels' result: per octant, F and B as fractions of
     the octant combine like independent occluders, ``1 - (1 - a)(1 - b)``; D adds."""
-    a = np.minimum(part[..., :16] / _OCTANT_SR, 1.0)
-    b = np.minimum(acc[..., :16] / _OCTANT_SR, 1.0)
+    a = np.minimum(part[..., :16] / OCTANT_SR, 1.0)
+    b = np.minimum(acc[..., :16] / OCTANT_SR, 1.0)
     out = part + acc
-    out[..., :16] = (1.0 - (1.0 - a) * (1.0 - b)) * _OCTANT_SR
+    out[..., :16] = (1.0 - (1.0 - a) * (1.0 - b)) * OCTANT_SR
     return out
 
 
@@ -225,7 +224,7 @@ def encode(field: np.ndarray) -> np.ndarray:
     """The composed result (nz, ny, nx, 20) to the stored ``(D_hat * W, W)``: per octant the
     larger of front and back (a closed occluder shows both, an open sheet one, and a receiver
     inside a closed mesh sees back faces all round), ``W`` their sum over ``4 pi``."""
-    v = np.minimum(np.maximum(field[..., 0:8], field[..., 8:16]), _OCTANT_SR)
+    v = np.minimum(np.maximum(field[..., 0:8], field[..., 8:16]), OCTANT_SR)
     w = np.clip(v.sum(axis=-1) / (4.0 * np.pi), 0.0, 1.0)
     d = field[..., 16:19]
     length = np.linalg.norm(d, axis=-1)

@@ -1,13 +1,13 @@
 #version 430
 // Solid-angle propagation: one level's sources scattered to their receivers. Each non-empty
 // source cell (the level's list, solid_angle_pool.comp) adds, to every receiver within the
-// level's reach (an offset table, aogpu.solid_angle.scatter_offsets), the solid angle of its
-// surface facing that receiver (F) and facing away (B), in the octant of the direction toward
-// it, weighted by the level's distance band; and D, the solid-angle-weighted direction.
-// Receivers are the cells of the same level (u_ratio 1) or of the level below (u_ratio 2).
-// Sums are fixed-point integer atomics (solid_angle_part.glsl), so their order does not
-// change them. Mirrors aogpu.reference.propagate.level_sum,
-// which gathers the same (receiver, source) pairs.
+// level's reach (the ball within FAR of its centroid; at the top level every receiver, by an
+// offset table, aogpu.solid_angle.top_offsets), the solid angle of its surface facing that
+// receiver (F) and facing away (B), in the octant of the direction toward it, weighted by the
+// level's distance band; and D, the solid-angle-weighted direction. Receivers are the cells
+// of the same level (u_ratio 1) or of the level below (u_ratio 2). Sums are fixed-point
+// integer atomics (solid_angle_part.glsl), so their order does not change them. Mirrors
+// aogpu.reference.propagate.level_sum, which gathers the same (receiver, source) pairs.
 #include "lib/conventions.glsl"
 #include "bake/solid_angle_part.glsl"
 #include "bake/solid_angle_level.glsl"
