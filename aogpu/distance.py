@@ -26,7 +26,7 @@ import moderngl
 import numpy as np
 
 from .gl.context import Context
-from .gl.dispatch import cell_groups, groups_for
+from .gl.dispatch import cell_groups, groups_for, indirect_args
 from .grid import Grid, N_OCTANTS
 from .mesh import Mesh
 from .sweep import _local_size, diagonal_chunks
@@ -168,18 +168,31 @@ def distance(ctx: Context, grid: Grid, columns: MeshUpload, covered: moderngl.Bu
         buf["seed_distance"].bind_to_storage_buffer(4)
         buf["seed_triangle"].bind_to_storage_buffer(5)
 
-        # 1. seed triangles, over the voxeliser's (triangle, column) pairs
+        # 1. seed triangles, over the voxeliser's (triangle, column) pairs: per triangle, and
+        #    over the listed pairs of those that cross a cell face
         if columns.n_pairs:
-            columns.buffers["triangles"].bind_to_storage_buffer(2)
-            columns.buffers["pair_start"].bind_to_storage_buffer(3)
+            buf["walk"] = gl.buffer(reserve=16 + 8 * columns.n_pairs)
+            buf["walk"].write(np.zeros(4, dtype=np.uint32).tobytes())  # the count; pairs follow
+            buf["walk_args"] = gl.buffer(reserve=16)
             for seed_pass in (0, 1):
-                shader = ctx.compute("bake/distance_seed.comp", {"DISTANCE_SEED_PASS": seed_pass})
-                shader["u_res"].value = grid.resolution
-                shader["u_pairs"].value = columns.n_pairs
-                shader["u_triangles"].value = columns.n_faces
-                _set_metric(shader, grid)
-                _run_pairs(shader, columns.n_pairs)
-                gl.memory_barrier()
+                for walk in (0, 1):
+                    shader = ctx.compute("bake/distance_seed.comp",
+                                         {"DISTANCE_SEED_PASS": seed_pass, "DISTANCE_SEED_WALK": walk})
+                    shader["u_res"].value = grid.resolution
+                    _set_metric(shader, grid)
+                    if walk and seed_pass == 0:
+                        indirect_args(ctx, buf["walk"], 7, buf["walk_args"])
+                    columns.buffers["triangles"].bind_to_storage_buffer(2)
+                    columns.buffers["pair_start"].bind_to_storage_buffer(3)
+                    buf["walk"].bind_to_storage_buffer(7)
+                    if walk:
+                        shader.run_indirect(buf["walk_args"])
+                    else:
+                        shader["u_triangles"].value = columns.n_faces
+                        shader.run(*groups_for(columns.n_faces))
+                    gl.memory_barrier()
+            for name in ("walk", "walk_args"):  # needed by the seeds only
+                buf.pop(name).release()
 
         # 2. propagation over the 8 octant sweeps
         covered.bind_to_storage_buffer(0)

@@ -4,7 +4,7 @@
 (``solid_angle_seeds.comp``), a pyramid of pooled sums that also lists each level's non-empty
 cells (``solid_angle_pool.comp``) and, per level from the top down, the solid angle of each
 listed cell's surface scattered to the receivers within reach (``solid_angle_scatter.comp``,
-an indirect dispatch sized by ``solid_angle_args.comp``), composed over the coarser levels'
+an indirect dispatch sized on the GPU, ``gl.dispatch.indirect_args``), composed over the coarser levels'
 upsampled result (``solid_angle_compose.comp``); the last composition writes the texture.
 It replaces voxelise, sweep and encode; the numpy mirror is :mod:`aogpu.reference.propagate`.
 """
@@ -15,7 +15,7 @@ import moderngl
 import numpy as np
 
 from .gl.context import Context
-from .gl.dispatch import cell_groups, groups_for
+from .gl.dispatch import cell_groups, groups_for, indirect_args
 from .grid import PROPAGATIONS, Grid  # noqa: F401  (PROPAGATIONS re-exported)
 from .solid_angle import (ACC_SCALE, FAR, FIXED_SCALE, NEAR, PART_BYTES, REG, SCATTER_CHUNK, SPAN_MARGIN,
                           VEC4_PER_CELL, level_shapes, top_offsets)
@@ -63,11 +63,7 @@ def area_sums(ctx: Context, grid: Grid, mesh_gpu: MeshUpload, two_sided: bool = 
                 shader["u_triangles"].value = mesh_gpu.n_faces
                 shader.run(*groups_for(mesh_gpu.n_faces))
                 ctx.gl.memory_barrier()
-                sizing = ctx.compute("bake/solid_angle_args.comp", {"SA_COUNT_BINDING": 4})
-                sizing["u_chunks"].value = 1
-                args.bind_to_storage_buffer(6)
-                sizing.run(1, 1, 1)
-                ctx.gl.memory_barrier()  # the indirect dispatch reads the args (command barrier)
+                indirect_args(ctx, clip, 4, args)
             else:
                 shader.run_indirect(args)
                 ctx.gl.memory_barrier()
@@ -134,7 +130,6 @@ def propagate_sums(ctx: Context, grid: Grid, sums: moderngl.Buffer) -> moderngl.
         owned += levels[1:] + lists
         args = gl.buffer(reserve=16)
         owned.append(args)
-        args_shader = ctx.compute("bake/solid_angle_args.comp")
         tables = {}
 
         def scatter(lvl: int) -> moderngl.Buffer:
@@ -156,11 +151,7 @@ def propagate_sums(ctx: Context, grid: Grid, sums: moderngl.Buffer) -> moderngl.
                 span = ratio * FAR + SPAN_MARGIN
                 z_groups = int(np.floor(2 * span)) + 1
                 shader["u_span"].value = span
-            args_shader["u_chunks"].value = z_groups
-            lists[lvl].bind_to_storage_buffer(3)
-            args.bind_to_storage_buffer(6)
-            args_shader.run(1, 1, 1)
-            gl.memory_barrier()  # the indirect dispatch reads the args (command barrier)
+            indirect_args(ctx, lists[lvl], 3, args, z_groups)
             shader["u_src_res"].value = _res(shapes[lvl])
             shader["u_rec_res"].value = _res(rec_shape)
             shader["u_ratio"].value = ratio

@@ -2,6 +2,13 @@
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:  # annotations only: this module stays importable without a context
+    import moderngl
+
+    from .context import Context
+
 #: Work groups GL guarantees on each dispatch axis (GL_MAX_COMPUTE_WORK_GROUP_COUNT).
 MAX_GROUPS_PER_AXIS = 65535
 
@@ -29,3 +36,22 @@ CELL_GROUP = (8, 4, 2)
 def cell_groups(resolution: tuple[int, int, int]) -> tuple[int, int, int]:
     """Work groups of :data:`CELL_GROUP` covering a grid of ``resolution`` (nx, ny, nz) cells."""
     return tuple(-(-int(n) // g) for n, g in zip(resolution, CELL_GROUP))
+
+
+#: The storage-buffer binding :func:`indirect_args` writes the dispatch's work groups to.
+ARGS_BINDING = 6
+
+
+def indirect_args(ctx: "Context", listed: "moderngl.Buffer", list_binding: int, args: "moderngl.Buffer",
+                  z_groups: int = 1) -> None:
+    """Fill ``args`` (16 bytes) with the work groups of an indirect dispatch over a list built
+    on the GPU, whose count is the first uint of ``listed``, without reading it back: groups of
+    64 entries on x and y, ``z_groups`` on z (``shaders/bake/list_dispatch.comp``). ``listed``
+    is left bound at ``list_binding`` and ``args`` at :data:`ARGS_BINDING`; run the dispatch
+    with ``shader.run_indirect(args)`` after binding the pass's own buffers."""
+    shader = ctx.compute("bake/list_dispatch.comp", {"LIST_BINDING": list_binding, "ARGS_BINDING": ARGS_BINDING})
+    shader["u_z_groups"].value = int(z_groups)
+    listed.bind_to_storage_buffer(list_binding)
+    args.bind_to_storage_buffer(ARGS_BINDING)
+    shader.run(1, 1, 1)
+    ctx.gl.memory_barrier()  # the indirect dispatch reads the args (command barrier)

@@ -82,17 +82,15 @@ void main()
     if (tri >= uint(u_triangles))
         return;
     Triangle t = tris[tri];
-    vec3 lo = min(t.a.xyz, min(t.b.xyz, t.c.xyz)), hi = max(t.a.xyz, max(t.b.xyz, t.c.xyz));
-    vec3 cellLo = floor(lo);
-    // Strictly inside: a vertex on a cell face may give a neighbour a (degenerate or, in the
+    // Strictly inside: a corner on a cell face may give a neighbour a (degenerate or, in the
     // face's plane, whole) share through the clipper, so such triangles take that path.
-    if (all(equal(cellLo, floor(hi))) && all(greaterThan(lo, cellLo)) && all(greaterThanEqual(cellLo, vec3(0.0)))
-        && all(lessThan(cellLo, vec3(u_res)))) {
+    ivec3 cell;
+    if (insideOneCell(t.a.xyz, t.b.xyz, t.c.xyz, cell)) {
         vec3 areaVec = vec3(0.0);
         float area = 0.0;
         vec3 moment = vec3(0.0);
         addTriangle(t.a.xyz, t.b.xyz, t.c.xyz, areaVec, area, moment);
-        addToCell(ivec3(cellLo), areaVec, area, moment);
+        addToCell(cell, areaVec, area, moment);
         return;
     }
     uint first = pairStart[tri], count = pairStart[tri + 1u] - first;

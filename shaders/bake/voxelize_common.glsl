@@ -62,6 +62,18 @@ void octantSeeds(vec3 n, out float seeds[8])
 
 float depthOf(vec3 p, int axis) { return axis == 0 ? p.x : (axis == 1 ? p.y : p.z); }
 
+// Whether the triangle lies strictly inside one cell of the grid (no corner on a cell face),
+// and which: then the exact closed test meets that cell and no other, so a pass can handle it
+// without walking its (triangle, column) pairs. Most triangles of a mesh finer than the grid.
+bool insideOneCell(vec3 a, vec3 b, vec3 c, out ivec3 cell)
+{
+    vec3 lo = min(a, min(b, c)), hi = max(a, max(b, c));
+    vec3 corner = floor(lo);
+    cell = ivec3(corner);
+    return all(equal(corner, floor(hi))) && all(greaterThan(lo, corner))
+        && all(greaterThanEqual(corner, vec3(0.0))) && all(lessThan(corner, vec3(u_res)));
+}
+
 // The cells [k0, k1] along `axis` of column `pix` (in the projection plane of `axis`) that
 // the triangle's plane can reach over the column's closed square. One extra cell each side
 // absorbs float rounding; callers run the exact test on each.
