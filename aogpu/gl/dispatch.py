@@ -2,12 +2,9 @@
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
+import moderngl
 
-if TYPE_CHECKING:  # annotations only: this module stays importable without a context
-    import moderngl
-
-    from .context import Context
+from .context import Context
 
 #: Work groups GL guarantees on each dispatch axis (GL_MAX_COMPUTE_WORK_GROUP_COUNT).
 MAX_GROUPS_PER_AXIS = 65535
@@ -42,7 +39,7 @@ def cell_groups(resolution: tuple[int, int, int]) -> tuple[int, int, int]:
 ARGS_BINDING = 6
 
 
-def indirect_args(ctx: "Context", listed: "moderngl.Buffer", list_binding: int, args: "moderngl.Buffer",
+def indirect_args(ctx: Context, listed: moderngl.Buffer, list_binding: int, args: moderngl.Buffer,
                   z_groups: int = 1) -> None:
     """Fill ``args`` (16 bytes) with the work groups of an indirect dispatch over a list built
     on the GPU, whose count is the first uint of ``listed``, without reading it back: groups of
