@@ -114,6 +114,18 @@ def test_bad_propagation_is_refused(ctx):
         aogpu.reference.bake(box, 8, bounds=bounds, propagation="rays")
 
 
+@pytest.mark.parametrize("res", [(2, 2, 2), (3, 3, 3), (2, 5, 3), (5, 2, 9)])
+def test_tiny_grids_match_reference(ctx, res):
+    """Pyramids of one to four levels. With one, level 0 is the top (every source, its own cell
+    included); with two, levels 1 and 0 compose over no coarser result. Usual grids take
+    neither path."""
+    mesh, bounds = _sphere()
+    gpu = aogpu.bake(mesh, res, bounds=bounds, context=ctx, propagation="solid-angle")
+    cpu = aogpu.reference.bake(mesh, res, bounds=bounds, propagation="solid-angle")
+    assert cpu.data[..., 3].max() > 0.01
+    np.testing.assert_allclose(gpu.data, cpu.data, atol=1e-4)
+
+
 def test_scatter_is_deterministic(ctx):
     """The scatter's sums are integer atomics in whatever order the sources run: bit-identical."""
     mesh, bounds = _sphere()
