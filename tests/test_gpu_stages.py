@@ -143,14 +143,25 @@ def test_voxelize_methods_agree_bit_for_bit_and_triangles_outside_are_skipped(ct
     assert_coverage_matches_reference(grid, mesh, *columns)
 
 
-def test_voxelize_method_choice(ctx, monkeypatch):
-    monkeypatch.delenv("AOGPU_VOXELIZE", raising=False)
-    assert choose_method(ctx) == ("columns" if ctx.is_software else "raster")
-    assert choose_method(ctx, "raster") == "raster"
-    monkeypatch.setenv("AOGPU_VOXELIZE", "raster")
-    assert choose_method(ctx) == "raster"
-    with pytest.raises(aogpu.GridError, match="unknown voxelisation method 'splat'"):
-        choose_method(ctx, "splat")
+# (choose, env var, on CPU, on GPU, the other choice, a bad one, what the error calls it)
+DEVICE_CHOICES = [
+    (choose_method, "AOGPU_VOXELIZE", "columns", "raster", "raster", "splat", "voxelisation method"),
+    (choose_setup, "AOGPU_SETUP", "host", "gpu", "gpu", "cpu", "triangle setup"),
+    (choose_sweep, "AOGPU_SWEEP", "rows", "planes", "planes", "diagonal", "sweep method"),
+]
+
+
+@pytest.mark.parametrize("choose, env, on_cpu, on_gpu, other, bad, what", DEVICE_CHOICES,
+                         ids=["voxelize", "setup", "sweep"])
+def test_per_device_choice(ctx, monkeypatch, choose, env, on_cpu, on_gpu, other, bad, what):
+    """Each per-device layout: the device's default, an explicit choice, the env var, a typed error."""
+    monkeypatch.delenv(env, raising=False)
+    assert choose(ctx) == (on_cpu if ctx.is_software else on_gpu)
+    assert choose(ctx, other) == other
+    monkeypatch.setenv(env, other)
+    assert choose(ctx) == other
+    with pytest.raises(aogpu.GridError, match=f"unknown {what} '{bad}'"):
+        choose(ctx, bad)
 
 
 # -- triangle setup of the columns layout: GPU passes against the numpy setup ----------------
@@ -209,16 +220,6 @@ def test_gpu_setup_is_only_used_where_its_uint32_sums_cannot_wrap():
     assert _pairs_fit_uint32(grid, 1023) and not _pairs_fit_uint32(grid, 1024)  # 1024 * 2^22 = 2^32
 
 
-def test_setup_choice(ctx, monkeypatch):
-    monkeypatch.delenv("AOGPU_SETUP", raising=False)
-    assert choose_setup(ctx) == ("host" if ctx.is_software else "gpu")
-    assert choose_setup(ctx, "gpu") == "gpu"
-    monkeypatch.setenv("AOGPU_SETUP", "gpu")
-    assert choose_setup(ctx) == "gpu"
-    with pytest.raises(aogpu.GridError, match="unknown triangle setup 'cpu'"):
-        choose_setup(ctx, "cpu")
-
-
 @pytest.mark.parametrize("n", [1, SCAN_BLOCK - 1, SCAN_BLOCK, SCAN_BLOCK + 1, SCAN_BLOCK * SCAN_BLOCK + 3])
 def test_gpu_exclusive_scan_matches_cumsum(ctx, rng, n):
     values = rng.integers(0, 4096, n, dtype=np.uint32)  # the total stays below 2^32
@@ -260,15 +261,6 @@ def test_sweep_skipping_upstream_of_the_occupied_box_changes_nothing(ctx, rng, m
     np.testing.assert_allclose(skipped, ref.sweep(seeds), rtol=0, atol=VALUE_TOL)
     empty = np.array([[0, 0, 0], [-1, -1, -1]])
     np.testing.assert_array_equal(run_sweep(ctx, np.zeros_like(seeds), "willmott", method, empty), 0.0)
-
-
-def test_sweep_method_choice(ctx, monkeypatch):
-    monkeypatch.delenv("AOGPU_SWEEP", raising=False)
-    assert choose_sweep(ctx) == ("rows" if ctx.is_software else "planes")
-    monkeypatch.setenv("AOGPU_SWEEP", "planes")
-    assert choose_sweep(ctx) == "planes"
-    with pytest.raises(aogpu.GridError, match="unknown sweep method"):
-        choose_sweep(ctx, "diagonal")
 
 
 def test_bake_layouts_and_skips_agree_bit_for_bit(ctx):
