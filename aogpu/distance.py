@@ -30,7 +30,7 @@ from .gl.dispatch import cell_groups, groups_for, indirect_args
 from .grid import Grid, N_OCTANTS
 from .mesh import Mesh
 from .sweep import _local_size, diagonal_chunks
-from .voxelize import MeshUpload, grid_vertices
+from .voxelize import MeshUpload, grid_vertices, pair_list
 
 _NO_TRIANGLE = 0xFFFFFFFF
 
@@ -171,8 +171,7 @@ def distance(ctx: Context, grid: Grid, columns: MeshUpload, covered: moderngl.Bu
         # 1. seed triangles, over the voxeliser's (triangle, column) pairs: per triangle, and
         #    over the listed pairs of those that cross a cell face
         if columns.n_pairs:
-            buf["walk"] = gl.buffer(reserve=16 + 8 * columns.n_pairs)
-            buf["walk"].write(np.zeros(4, dtype=np.uint32).tobytes())  # the count; pairs follow
+            buf["walk"] = pair_list(ctx, columns)
             buf["walk_args"] = gl.buffer(reserve=16)
             for seed_pass in (0, 1):
                 for walk in (0, 1):

@@ -19,7 +19,7 @@ from .gl.dispatch import cell_groups, groups_for, indirect_args
 from .grid import PROPAGATIONS, Grid  # noqa: F401  (PROPAGATIONS re-exported)
 from .solid_angle import (ACC_SCALE, FAR, FIXED_SCALE, NEAR, PART_BYTES, REG, SCATTER_CHUNK, SPAN_MARGIN,
                           VEC4_PER_CELL, level_shapes, top_offsets)
-from .voxelize import MeshUpload
+from .voxelize import MeshUpload, pair_list
 
 
 def _field_texture(gl: moderngl.Context, shape_zyx: tuple) -> moderngl.Texture3D:
@@ -45,11 +45,9 @@ def area_sums(ctx: Context, grid: Grid, mesh_gpu: MeshUpload, two_sided: bool = 
     sums.clear()
     if not mesh_gpu.n_pairs:
         return sums
-    # The pairs of triangles that need clipping (not strictly inside one cell): (pair, triangle).
-    clip = ctx.gl.buffer(reserve=16 + 8 * mesh_gpu.n_pairs)
+    clip = pair_list(ctx, mesh_gpu)  # the pairs of the triangles that need clipping
     args = ctx.gl.buffer(reserve=16)
     try:
-        clip.write(np.zeros(4, dtype=np.uint32).tobytes())  # the count; entries follow
         mesh_gpu.buffers["triangles"].bind_to_storage_buffer(2)
         mesh_gpu.buffers["pair_start"].bind_to_storage_buffer(3)
         sums.bind_to_storage_buffer(0)

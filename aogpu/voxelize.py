@@ -277,6 +277,15 @@ def _setup_on_gpu(ctx: Context, grid: Grid, mesh: Mesh, verts: np.ndarray) -> Me
     return MeshUpload("columns", n_faces, buffers, n_pairs=n_pairs)
 
 
+def pair_list(ctx: Context, mesh_gpu: MeshUpload) -> moderngl.Buffer:
+    """An empty list of ``(pair, triangle)`` entries for a ``"columns"`` upload, laid out as
+    ``shaders/bake/pair_list.glsl`` reads it: a uint count (padded to 16 bytes), then room
+    for every pair."""
+    listed = ctx.gl.buffer(reserve=16 + 8 * mesh_gpu.n_pairs)
+    listed.write(np.zeros(4, dtype=np.uint32).tobytes())
+    return listed
+
+
 def voxelize(ctx: Context, grid: Grid, mesh_gpu: MeshUpload, two_sided: bool = False,
              into: Coverage | None = None) -> Coverage:
     """Rasterise the uploaded mesh, by the upload's method, into fresh coverage buffers or,
@@ -322,7 +331,6 @@ def _voxelize_raster(ctx: Context, grid: Grid, mesh_gpu: MeshUpload, defines: di
         ctx.unbind_framebuffer()
         vao.release()
         fbo.release()
-
 
 
 def _voxelize_columns(ctx: Context, grid: Grid, mesh_gpu: MeshUpload, defines: dict) -> None:

@@ -23,19 +23,13 @@
 
 layout(local_size_x = 64) in;
 
-struct Triangle {
-    vec4 a;      // xyz: corner in grid coordinates; w: projection axis (0, 1, 2)
-    vec4 b;      // xyz: corner; w: first column u
-    vec4 c;      // xyz: corner; w: first column v
-    vec4 n;      // xyz: unit normal in mesh space; w: number of columns along u
-};
-
 layout(std430, binding = 2) readonly buffer Triangles { Triangle tris[]; };
 layout(std430, binding = 3) readonly buffer PairStart { uint pairStart[]; };  // F + 1 entries
 layout(std430, binding = 4) buffer SeedDistance { uint seedDistance[]; };      // per cell, float bits
 layout(std430, binding = 5) buffer SeedTriangle { uint seedTriangle[]; };      // per cell
 layout(std430, binding = 8) readonly buffer MetricTriangles { MetricTriangle metricTris[]; };
-layout(std430, binding = 7) buffer Walk { uint n_walk; uint pad_[3]; uvec2 walk[]; };  // (pair, triangle)
+#define PAIR_LIST_BINDING 7
+#include "bake/pair_list.glsl"
 
 uniform int u_triangles;
 
@@ -65,25 +59,18 @@ void main()
         return;
     }
 #if DISTANCE_SEED_PASS == 0
-    uint first = pairStart[tri], count = pairStart[tri + 1u] - first;
-    uint at = atomicAdd(n_walk, count);
-    for (uint i = 0u; i < count; ++i)
-        walk[at + i] = uvec2(first + i, tri);
+    listPairs(tri);
 #endif
 }
 #else
 void main()
 {
-    uint entry = (gl_WorkGroupID.y * gl_NumWorkGroups.x + gl_WorkGroupID.x) * 64u + gl_LocalInvocationIndex;
-    if (entry >= n_walk)
+    int lo;
+    Triangle t;
+    ivec2 pix;
+    if (!listedPair(lo, t, pix))
         return;
-    uint pair = walk[entry].x;
-    int lo = int(walk[entry].y);
-    Triangle t = tris[lo];
     int axis = int(t.a.w);
-    int local = int(pair - pairStart[lo]);
-    int cols = int(t.n.w);
-    ivec2 pix = ivec2(int(t.b.w) + local % cols, int(t.c.w) + local / cols);
     MetricTriangle m = metricTris[lo];
     int k0, k1;
     columnDepthRange(pix, axis, t.a.xyz, t.b.xyz, t.c.xyz, k0, k1);

@@ -9,13 +9,6 @@
 
 layout(local_size_x = 64) in;
 
-struct Triangle {
-    vec4 a;      // xyz: corner in grid coordinates; w: projection axis (0, 1, 2)
-    vec4 b;      // xyz: corner; w: first column u
-    vec4 c;      // xyz: corner; w: first column v
-    vec4 n;      // xyz: unit normal in mesh space; w: number of columns along u
-};
-
 layout(std430, binding = 0) readonly buffer Vertices { float verts[]; };   // (V, 3), grid coordinates
 layout(std430, binding = 1) readonly buffer Faces { uint faces[]; };       // (F, 3)
 layout(std430, binding = 2) readonly buffer Normals { float normals[]; };  // (F, 3), unit, mesh space

@@ -15,17 +15,11 @@
 
 layout(local_size_x = 64) in;
 
-struct Triangle {
-    vec4 a;      // xyz: corner in grid coordinates; w: projection axis (0, 1, 2)
-    vec4 b;      // xyz: corner; w: first column u
-    vec4 c;      // xyz: corner; w: first column v
-    vec4 n;      // xyz: unit normal in mesh space; w: number of columns along u
-};
-
 layout(std430, binding = 2) readonly buffer Triangles { Triangle tris[]; };
 layout(std430, binding = 3) readonly buffer PairStart { uint pairStart[]; };  // F + 1 entries
 layout(std430, binding = 0) buffer Sums { uint sums[]; };                     // [cell][12], fixed point
-layout(std430, binding = 4) buffer Clip { uint n_clip; uint pad_[3]; uvec2 clip[]; };  // (pair, triangle)
+#define PAIR_LIST_BINDING 4
+#include "bake/pair_list.glsl"
 
 uniform int u_triangles;
 uniform float u_fixed_scale;
@@ -93,24 +87,17 @@ void main()
         addToCell(cell, areaVec, area, moment);
         return;
     }
-    uint first = pairStart[tri], count = pairStart[tri + 1u] - first;
-    uint at = atomicAdd(n_clip, count);
-    for (uint i = 0u; i < count; ++i)
-        clip[at + i] = uvec2(first + i, tri);
+    listPairs(tri);
 }
 #else
 void main()
 {
-    uint entry = (gl_WorkGroupID.y * gl_NumWorkGroups.x + gl_WorkGroupID.x) * 64u + gl_LocalInvocationIndex;
-    if (entry >= n_clip)
+    int lo;
+    Triangle t;
+    ivec2 pix;
+    if (!listedPair(lo, t, pix))
         return;
-    uint pair = clip[entry].x;
-    int lo = int(clip[entry].y);
-    Triangle t = tris[lo];
     int axis = int(t.a.w);
-    int local = int(pair - pairStart[lo]);
-    int cols = int(t.n.w);
-    ivec2 pix = ivec2(int(t.b.w) + local % cols, int(t.c.w) + local / cols);
     vec3 a = t.a.xyz, b = t.b.xyz, c = t.c.xyz;
 
     // The column's cells the triangle can reach (as voxelizeColumn): its depth range.

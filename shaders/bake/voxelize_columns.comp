@@ -12,13 +12,6 @@
 
 layout(local_size_x = 64) in;
 
-struct Triangle {
-    vec4 a;      // xyz: corner in grid coordinates; w: projection axis (0, 1, 2)
-    vec4 b;      // xyz: corner; w: first column u
-    vec4 c;      // xyz: corner; w: first column v
-    vec4 n;      // xyz: unit normal in mesh space; w: number of columns along u
-};
-
 layout(std430, binding = 2) readonly buffer Triangles { Triangle tris[]; };
 layout(std430, binding = 3) readonly buffer PairStart { uint pairStart[]; };  // F + 1 entries
 #ifndef AO_PAIR_TRIANGLE

@@ -7,6 +7,15 @@
 
 uniform ivec3 u_res;  // (nx, ny, nz)
 
+// One triangle of the columns layout (aogpu.voxelize: the host or GPU triangle setup writes
+// these, voxelize_columns.comp and the passes over its pairs read them).
+struct Triangle {
+    vec4 a;      // xyz: corner in grid coordinates; w: projection axis (0, 1, 2)
+    vec4 b;      // xyz: corner; w: first column u
+    vec4 c;      // xyz: corner; w: first column v
+    vec4 n;      // xyz: unit normal in mesh space; w: number of columns along u
+};
+
 // Axis 0 (x dominant) -> (y, z); axis 1 -> (z, x); axis 2 -> (x, y).
 vec2 projectToPlane(vec3 p, int axis)
 {
