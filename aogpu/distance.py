@@ -141,10 +141,6 @@ def _set_metric(shader: moderngl.ComputeShader, grid: Grid) -> None:
         shader["u_metric_weights"].value = tuple(float(v) for v in metric_weights(grid))
 
 
-def _run_pairs(shader: moderngl.ComputeShader, n_pairs: int) -> None:
-    shader.run(*groups_for(n_pairs))
-
-
 def distance(ctx: Context, grid: Grid, columns: MeshUpload, covered: moderngl.Buffer, upload: DistanceUpload,
              method: str = "rows") -> DistanceResult:
     """Run the distance passes; ``columns`` is the voxeliser's ``"columns"`` upload of the same
@@ -238,7 +234,7 @@ def distance(ctx: Context, grid: Grid, columns: MeshUpload, covered: moderngl.Bu
                 shader["u_res"].value = grid.resolution
                 shader["u_pairs"].value = upload.n_row_pairs
                 shader["u_triangles"].value = upload.n_faces
-                _run_pairs(shader, upload.n_row_pairs)
+                shader.run(*groups_for(upload.n_row_pairs))
                 gl.memory_barrier()
             shader = ctx.compute("bake/distance_winding_sum.comp")
             shader["u_res"].value = grid.resolution

@@ -5,6 +5,7 @@ from __future__ import annotations
 import subprocess
 import sys
 
+from aogpu.bench.stages import format_raycast_table
 from conftest import mesh_path
 
 
@@ -47,3 +48,10 @@ def test_bench_render_through_the_cli():
     r = run("bench", "render", "--size", "160x120", "--runs", "2", "-r", "8")
     assert r.returncode == 0, r.stderr
     assert "GL_RENDERER:" in r.stdout and "AO exact" in r.stdout and "x plain" in r.stdout
+
+
+def test_raycast_table_columns_line_up_with_or_without_the_sweep():
+    for bakes in ({"solid-angle": 10.0}, {"sweep": 5.0, "solid-angle": 10.0}):
+        lines = format_raycast_table([{"mesh": "m", "res": 8, "bakes": bakes, "raycast": 100.0}], 4).splitlines()
+        assert len({line.count("|") for line in lines}) == 1, lines
+    assert "| solid-angle / sweep |" in lines[0] and "| 2.0× |" in lines[2]

@@ -235,13 +235,14 @@ def against_raycast(rows: list[dict], meshes: Sequence[Path], rays: int) -> list
 
 def format_raycast_table(rows: list[dict], rays: int) -> str:
     props = list(rows[0]["bakes"]) if rows else []
-    cols = ["mesh", "res"] + [f"{p}, ms" for p in props] + [f"{p} / sweep" for p in props if p != "sweep"]
+    against_sweep = [p for p in props if p != "sweep"] if "sweep" in props else []
+    cols = ["mesh", "res"] + [f"{p}, ms" for p in props] + [f"{p} / sweep" for p in against_sweep]
     cols += [f"raycast-{rays}, ms"] + [f"raycast-{rays} / {p}" for p in props]
     lines = ["| " + " | ".join(cols) + " |", "|" + "|".join("---" for _ in cols) + "|"]
     for r in rows:
         b = r["bakes"]
         cells = [r["mesh"], f"{r['res']}³"] + [f"{b[p]:.1f}" for p in props]
-        cells += [f"{b[p] / b['sweep']:.1f}×" for p in props if p != "sweep" and "sweep" in b]
+        cells += [f"{b[p] / b['sweep']:.1f}×" for p in against_sweep]
         cells += [f"{r['raycast']:.0f}"] + [f"{r['raycast'] / b[p]:.0f}×" for p in props]
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines)
