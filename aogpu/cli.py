@@ -409,7 +409,8 @@ def _default_meshes() -> Path:
 
 
 def cmd_bench_accuracy(args: argparse.Namespace) -> int:
-    from .bench.accuracy import Settings, default_methods, find_meshes, run, run_plate, to_markdown, write_reports
+    from .bench.accuracy import (PLATE_METHODS, PROTOTYPES, Settings, default_methods, find_meshes, run, run_plate,
+                                 select_methods, to_markdown, write_reports)
     from .bench.plate import plate_markdown
     from .gl.context import Context
 
@@ -427,12 +428,16 @@ def cmd_bench_accuracy(args: argparse.Namespace) -> int:
         names = args.mesh
         settings = Settings(resolutions=args.resolutions or (16, 32, 64), receivers=args.receivers,
                             rays=args.rays, repeats=args.repeats)
+    labels = [lab for item in args.methods for lab in item.split(",") if lab] if args.methods else None
+    methods = select_methods(default_methods(args.quick), labels)
     ctx = Context(args.backend)
-    rows, info = run(find_meshes(folder, names), default_methods(args.quick), settings, ctx,
+    rows, info = run(find_meshes(folder, names), methods, settings, ctx,
                      progress=not args.no_progress, ups=ups)
     # The plate test at the resolutions of the goal (32 and 64) that this run has; --quick: its own.
     plate_res = [r for r in settings.resolutions if r >= 32] or list(settings.resolutions)
-    plate = run_plate(ctx, plate_res) if not args.no_plate else None
+    plate_methods = dict(PLATE_METHODS)
+    plate_methods.update({m.name: m.params for m in PROTOTYPES if any(x.name == m.name for x in methods)})
+    plate = run_plate(ctx, plate_res, plate_methods) if not args.no_plate else None
     paths = write_reports(rows, info, Path(args.out), plate=plate)
     if not args.no_table:
         print(to_markdown(rows, info).split("### All results")[0].rstrip())
@@ -540,6 +545,9 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--no-progress", action="store_true", help="no progress bar")
     b.add_argument("--no-table", action="store_true", help="do not print the summary table")
     b.add_argument("--no-plate", action="store_true", help="skip the plate test (analytic truth)")
+    b.add_argument("--methods", action="append", metavar="LABELS",
+                   help="only these methods, comma-separated labels as in the table (e.g. solid-angle,raycast-64@n1); "
+                        "also the numpy-only prototype solid-angle-tensor")
     b.set_defaults(func=cmd_bench_accuracy)
     # Listed for --help; main() hands their arguments over before parsing.
     bench_sub.add_parser("render", help="render pass with and without the AO term (its own --help)")

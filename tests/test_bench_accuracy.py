@@ -10,7 +10,8 @@ import trimesh
 
 # embreex is in the test extra: a missing Embree is a broken install, so these fail rather than skip.
 
-from aogpu.bench.accuracy import errors, goal_check
+from aogpu.bench.accuracy import PROTOTYPES, errors, goal_check, run_plate
+from aogpu.bench import plate
 from aogpu.bench.raycast import bake_raycast, fibonacci_sphere
 from aogpu.cli import main
 from aogpu.mesh import load_mesh
@@ -83,3 +84,27 @@ def test_fibonacci_sphere_is_balanced():
     d = fibonacci_sphere(4096)
     np.testing.assert_allclose(np.linalg.norm(d, axis=1), 1.0, atol=1e-12)
     assert np.abs(d.mean(axis=0)).max() < 1e-3
+
+
+def test_methods_picks_labels_and_the_numpy_prototype(tmp_path, monkeypatch, shared_meshes, capsys):
+    monkeypatch.setenv("AOGPU_CACHE", str(tmp_path / "cache"))
+    out = tmp_path / "out"
+    rc = main(["bench", "accuracy", "--quick", "--no-progress", "--no-plate", "--meshes", str(shared_meshes),
+               "--mesh", "spot", "--methods", "willmott,solid-angle-tensor@n1", "--methods", "willmott",
+               "-o", str(out)])
+    assert rc == 0
+    rows = list(csv.DictReader(open(out / "accuracy.csv")))
+    assert [r["method"] for r in rows] == ["willmott", "solid-angle-tensor@n1"]
+    assert rows[1]["family"] == "reference" and rows[1]["device"].startswith("numpy (CPU")
+    assert 0.0 < float(rows[1]["mean_rmse"]) < 0.3
+    assert main(["bench", "accuracy", "--quick", "--methods", "willmot"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "unknown method 'willmot'" in err
+
+
+def test_plate_rows_bake_a_prototype_on_the_cpu(monkeypatch):
+    # Two of the sixteen cases (each is a numpy bake of seconds), no GPU context.
+    monkeypatch.setattr(plate, "plate_cases", lambda: [plate.plate_case("above", h) for h in (0.5, 2.0)])
+    rows = run_plate(None, [16], {"solid-angle-tensor": PROTOTYPES[0].params})
+    assert [(r["method"], r["height"]) for r in rows] == [("solid-angle-tensor", 0.5), ("solid-angle-tensor", 2.0)]
+    assert rows[0]["estimate"] > rows[1]["estimate"] > 0.0

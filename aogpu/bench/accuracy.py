@@ -27,6 +27,7 @@ from ..bake import bake
 from ..errors import AogpuError, MeshError
 from ..groundtruth import MESH_UP, RECEIVER_CLASSES, GroundTruthSet, ground_truth
 from ..mesh import Mesh, load_mesh
+from ..reference.bake import bake as reference_bake
 from ..volume import AOVolume
 from .raycast import bake_raycast
 
@@ -75,7 +76,8 @@ def evaluations() -> dict[str, Evaluator]:
 
 @dataclass(frozen=True)
 class Method:
-    """One way to make and read a volume. ``family`` is ``sweep`` (GPU) or ``raycast`` (Embree)."""
+    """One way to make and read a volume. ``family`` is ``sweep`` (GPU), ``raycast`` (Embree)
+    or ``reference`` (a numpy-only prototype, :func:`aogpu.reference.bake`)."""
 
     name: str
     family: str
@@ -120,6 +122,10 @@ STRONG_BASELINE = "raycast-64@n1"
 #: The solid-angle propagation (``bake(propagation="solid-angle")``, :mod:`aogpu.propagate`).
 SOLID_ANGLE = Method("solid-angle", "sweep", {"propagation": "solid-angle"})
 
+#: Numpy-only prototypes, run only when asked for by name (``--methods``): the solid-angle
+#: propagation with the area-tensor summary (:mod:`aogpu.reference.propagate_tensor`).
+PROTOTYPES = [Method("solid-angle-tensor", "reference", {"propagation": "solid-angle", "summary": "tensor"})]
+
 #: Methods of the plate test (:mod:`aogpu.bench.plate`), by label: the default, Willmott's
 #: published sweep and the solid-angle propagation.
 PLATE_METHODS = {DEFAULT_METHOD: {}, "willmott": {"combine": "willmott", "exclude_self": False},
@@ -141,6 +147,19 @@ def default_methods(quick: bool = False) -> list[Method]:
         if mode != "exact":
             extra += [m.with_(evaluation=mode) for m in methods if m.family == "sweep"]
     return methods + extra
+
+
+def select_methods(methods: Sequence[Method], labels: Optional[Sequence[str]]) -> list[Method]:
+    """The ``methods`` and :data:`PROTOTYPES` (with their lookup offsets) whose labels are in
+    ``labels``, in that order; all of ``methods`` when ``labels`` is None."""
+    if labels is None:
+        return list(methods)
+    offered = list(methods) + PROTOTYPES + [m.with_(offset=off) for off in (0.5, 1.0) for m in PROTOTYPES]
+    by_label = {m.label: m for m in offered}
+    unknown = [lab for lab in labels if lab not in by_label]
+    if unknown:
+        raise MeshError(f"unknown method {', '.join(map(repr, unknown))}; known: {', '.join(by_label)}")
+    return [by_label[lab] for lab in dict.fromkeys(labels)]
 
 
 def find_meshes(folder: Path, names: Optional[Sequence[str]] = None) -> list[Path]:
@@ -196,6 +215,12 @@ def _time_raycast(mesh: Mesh, res: int, params: dict, repeats: int) -> tuple[AOV
     return vol, statistics.median(times)
 
 
+def _time_reference(mesh: Mesh, res: int, params: dict) -> tuple[AOVolume, float]:
+    t0 = time.perf_counter()
+    vol = reference_bake(mesh, res, **params)
+    return vol, time.perf_counter() - t0
+
+
 def run(mesh_paths: Sequence[Path], methods: Sequence[Method], settings: Settings, ctx,
         progress: bool = True, ups: Optional[dict] = None) -> tuple[list[dict], dict]:
     """Bake, evaluate and score every (mesh, resolution, method); returns (rows, info)."""
@@ -221,12 +246,14 @@ def run(mesh_paths: Sequence[Path], methods: Sequence[Method], settings: Setting
         if key not in volumes:
             if meth.family == "sweep":
                 volumes[key] = _time_sweep(ctx, m, res, meth.params, settings.repeats)
+            elif meth.family == "reference":
+                volumes[key] = _time_reference(m, res, meth.params)
             else:
                 volumes[key] = _time_raycast(m, res, meth.params, settings.raycast_repeats)
         vol, seconds = volumes[key]
         row = {"mesh": m.name, "resolution": res, "method": meth.label, "family": meth.family,
                "time_ms": seconds * 1e3,
-               "device": ctx.renderer if meth.family == "sweep" else f"Embree (CPU, {platform.processor() or platform.machine()})"}
+               "device": _device(meth.family, ctx)}
         rmses = []
         for c in RECEIVER_CLASSES:
             gt = truths[m.name].classes[c]
@@ -244,6 +271,11 @@ def run(mesh_paths: Sequence[Path], methods: Sequence[Method], settings: Setting
                                                 for k, t in truths.items()},
             "evaluations": list(modes)}
     return rows, info
+
+
+def _device(family: str, ctx) -> str:
+    cpu = platform.processor() or platform.machine()
+    return {"sweep": ctx.renderer, "raycast": f"Embree (CPU, {cpu})", "reference": f"numpy (CPU, {cpu})"}[family]
 
 
 # -- reports --------------------------------------------------------------------------------
@@ -389,6 +421,8 @@ def run_plate(ctx, resolutions: Sequence[int], methods: Optional[dict] = None) -
     from .plate import plate_rows
 
     def bake_fn(vertices, faces, res, bounds, **params):
+        if "summary" in params:  # a numpy-only prototype (PROTOTYPES)
+            return reference_bake((vertices, faces), res, bounds=bounds, **params)
         return bake((vertices, faces), res, bounds=bounds, context=ctx, **params)
 
     return plate_rows(bake_fn, methods or PLATE_METHODS, resolutions)

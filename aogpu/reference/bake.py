@@ -8,12 +8,14 @@ from typing import Any, Union
 import numpy as np
 
 from ..bake import distance_settings
+from ..errors import GridError
 from ..mesh import MeshSource, load_mesh
 from ..options import BakeOptions
 from ..grid import Resolution
 from ..voxelize import face_normals, grid_vertices
 from ..volume import AOVolume
 from . import propagate as solid_angle
+from . import propagate_tensor
 from ..distance import is_closed
 from .distance import distance_field
 from .encode import encode
@@ -21,25 +23,47 @@ from .sweep import sweep
 from .voxelize import voxelize
 
 
-def bake(mesh: MeshSource, options: Union[BakeOptions, Resolution, None] = None, **overrides: Any) -> AOVolume:
+#: Summaries of a cell's surface the reference's solid-angle propagation can use: ``axes``
+#: (what the GPU bakes, :func:`.propagate.area_seeds`) and the numpy-only prototype ``tensor``
+#: (:mod:`.propagate_tensor`).
+SUMMARIES = ("axes", "tensor")
+
+
+def bake(mesh: MeshSource, options: Union[BakeOptions, Resolution, None] = None, *, summary: str = "axes",
+         **overrides: Any) -> AOVolume:
     """Same arguments and result type as :func:`aogpu.bake`, computed in float64 numpy.
 
     The voxeliser sees the same float32 grid-space vertices as the GPU. ``speed`` and
-    ``limit`` options (layouts, skipping, memory budget) do not apply to it.
+    ``limit`` options (layouts, skipping, memory budget) do not apply to it. ``summary``
+    (one of :data:`SUMMARIES`) applies to ``propagation="solid-angle"`` only.
     """
+    if summary not in SUMMARIES:
+        raise GridError(f"summary must be one of {', '.join(SUMMARIES)}, not {summary!r}")
     opts = BakeOptions.resolve(options, **overrides)
+    if summary != "axes" and opts.propagation != "solid-angle":
+        raise GridError(f"summary={summary!r} is a solid-angle propagation's; pass propagation='solid-angle'")
     m = load_mesh(mesh)
     grid = opts.grid(m)
     timings = {}
     if opts.propagation == "solid-angle":
         t0 = time.perf_counter()
-        area = solid_angle.area_seeds(grid, grid_vertices(grid, m), m.faces, opts.two_sided)
+        if summary == "tensor":
+            seeds = propagate_tensor.tensor_seeds(grid, grid_vertices(grid, m), m.faces, opts.two_sided)
+        else:
+            seeds = solid_angle.area_seeds(grid, grid_vertices(grid, m), m.faces, opts.two_sided)
         t1 = time.perf_counter()
-        data = solid_angle.encode(solid_angle.propagate(area, grid.cell_size))
+        if summary == "tensor":
+            field = propagate_tensor.propagate_tensor(seeds, grid.cell_size)
+        else:
+            field = solid_angle.propagate(seeds, grid.cell_size)
+        data = solid_angle.encode(field)
         t2 = time.perf_counter()
         timings.update(voxelize=t1 - t0, sweep=t2 - t1, encode=0.0, total=t2 - t0)
+        settings = opts.metadata(m, "reference")
+        if summary != "axes":
+            settings["summary"] = summary
         return AOVolume(data=data.astype(np.float32), bounds=grid.bounds.copy(),
-                        settings=opts.metadata(m, "reference"), octants=None, timings=timings)
+                        settings=settings, octants=None, timings=timings)
     t0 = time.perf_counter()
     seeds, _covered = voxelize(grid, grid_vertices(grid, m), m.faces, face_normals(m), opts.two_sided)
     t1 = time.perf_counter()

@@ -108,19 +108,31 @@ def pool(level: np.ndarray) -> np.ndarray:
 RESULT_CHANNELS = 20
 
 
+def axes_facing(values: np.ndarray, k: np.ndarray, w: np.ndarray, den: np.ndarray, face: np.ndarray
+                ) -> tuple[np.ndarray, np.ndarray]:
+    """Unweighted front and back solid angle (P,) of sources summarised by :func:`area_seeds`'
+    ``values`` (P, 12) at mesh-unit offsets ``w`` (P, 3): the net area vector's projection,
+    plus each axis' both-sided part ``min(P+, P-)`` seen through ``|k|`` (``k`` (P, 3) the
+    per-axis kernel, ``den`` its regularised ``r^3`` per axis, ``face`` the cell's faces)."""
+    pos, neg = values[:, 0:3], values[:, 4:7]
+    kd = (k * (pos - neg)).sum(axis=1)
+    km = (np.abs(k) * np.minimum(pos, neg)).sum(axis=1)
+    return np.maximum(0.0, -kd) + km, np.maximum(0.0, kd) + km
+
+
 def level_sum(src: np.ndarray, cell: np.ndarray, face0: np.ndarray, rec_shape: tuple, ratio: int,
-              kind: str) -> np.ndarray:
+              kind: str, facing=axes_facing, moment: slice = slice(8, 11)) -> np.ndarray:
     """One level's part (nz, ny, nx, 20) at the cell centres of the receiver grid ``rec_shape``
     from the sources of level array ``src`` (cells ``cell`` in mesh units; receivers ``ratio``
     times finer): per octant of the direction toward the source (bit 0 x, 1 y, 2 z set where
     that component is positive), the solid angle of the surface facing the receiver (F) and
-    facing away (B), and D. ``kind`` picks the band weight; the top level takes every source."""
+    facing away (B), and D. ``kind`` picks the band weight; the top level takes every source.
+    ``facing`` turns a source's summary into its front and back solid angle (:func:`axes_facing`
+    for :func:`area_seeds`' layout); ``moment`` is where that layout keeps ``A * centroid``."""
     sz, sy, sx = src.shape[:3]
     table, start = top_taps(src.shape[:3]) if kind == "top" else tap_table(ratio)
     tables = {p: table[start[p]:start[p + 1]] for p in range(8)}
-    pos, area, neg, mom = src[..., 0:3], src[..., 3], src[..., 4:7], src[..., 8:11]
-    signed = pos - neg
-    both = np.minimum(pos, neg)
+    area, mom = src[..., 3], src[..., moment]
     with np.errstate(invalid="ignore", divide="ignore"):
         centroid = np.where(area[..., None] > 0.0, mom / np.where(area > 0.0, area, 1.0)[..., None], 0.5)
     face = np.array([cell[1] * cell[2], cell[0] * cell[2], cell[0] * cell[1]])
@@ -156,12 +168,12 @@ def level_sum(src: np.ndarray, cell: np.ndarray, face0: np.ndarray, rec_shape: t
             weight = band_weight(rho, kind)
             w = offset * cell                                 # mesh units
             r2 = (w * w).sum(axis=1)
-            k = face * w / (r2[:, None] + REG * face0) ** 1.5
-            kd = (k * signed[jj[:, 2], jj[:, 1], jj[:, 0]]).sum(axis=1)
-            km = (np.abs(k) * both[jj[:, 2], jj[:, 1], jj[:, 0]]).sum(axis=1)
+            den = (r2[:, None] + REG * face0) ** 1.5
+            k = face * w / den
+            front, back = facing(src[jj[:, 2], jj[:, 1], jj[:, 0]], k, w, den, face)
             # One cell covers at most its octant (and the GPU's fixed-point sums stay bounded).
-            front = np.minimum((np.maximum(0.0, -kd) + km) * weight, OCTANT_SR)
-            back = np.minimum((np.maximum(0.0, kd) + km) * weight, OCTANT_SR)
+            front = np.minimum(front * weight, OCTANT_SR)
+            back = np.minimum(back * weight, OCTANT_SR)
             # Octant of the direction toward the source; within TIE of a boundary plane the
             # octants that meet there share it equally (as the shader, so rounding can't pick).
             tie = np.abs(offset) < TIE
@@ -202,9 +214,11 @@ def upsample(coarse: np.ndarray, shape: tuple) -> np.ndarray:
     return out
 
 
-def propagate(seeds: np.ndarray, cell_size: np.ndarray) -> np.ndarray:
+def propagate(seeds: np.ndarray, cell_size: np.ndarray, pool=pool, **summary) -> np.ndarray:
     """The composed result (nz, ny, nx, 20) at every cell of level-0 seeds (nz, ny, nx, 12):
-    the top level first, each finer level composed over the upsampled coarser result."""
+    the top level first, each finer level composed over the upsampled coarser result.
+    ``pool`` and ``summary`` (``facing``, ``moment`` of :func:`level_sum`) are for other
+    summaries of a cell's surface than :func:`area_seeds`' (:mod:`.propagate_tensor`)."""
     cell = np.asarray(cell_size, dtype=np.float64)
     face0 = np.array([cell[1] * cell[2], cell[0] * cell[2], cell[0] * cell[1]])
     shapes = level_shapes(seeds.shape[:3])
@@ -214,9 +228,10 @@ def propagate(seeds: np.ndarray, cell_size: np.ndarray) -> np.ndarray:
     top = len(levels) - 1
     acc = None
     for lvl in range(top, 0, -1):
-        part = level_sum(levels[lvl], cell * 2 ** lvl, face0, shapes[lvl - 1], 2, "top" if lvl == top else "middle")
+        part = level_sum(levels[lvl], cell * 2 ** lvl, face0, shapes[lvl - 1], 2, "top" if lvl == top else "middle",
+                         **summary)
         acc = part if acc is None else compose(part, upsample(acc, shapes[lvl - 1]))
-    first = level_sum(levels[0], cell, face0, shapes[0], 1, "top" if top == 0 else "first")
+    first = level_sum(levels[0], cell, face0, shapes[0], 1, "top" if top == 0 else "first", **summary)
     return first if acc is None else compose(first, acc)
 
 
