@@ -428,6 +428,8 @@ def cmd_bench_accuracy(args: argparse.Namespace) -> int:
         names = args.mesh
         settings = Settings(resolutions=args.resolutions or (16, 32, 64), receivers=args.receivers,
                             rays=args.rays, repeats=args.repeats)
+    if args.plate_phases < 1:
+        raise GridError(f"--plate-phases must be at least 1 (1: the test's own grid), not {args.plate_phases}")
     labels = [lab for item in args.methods for lab in item.split(",") if lab] if args.methods else None
     methods = select_methods(default_methods(args.quick), labels)
     ctx = Context(args.backend)
@@ -437,7 +439,7 @@ def cmd_bench_accuracy(args: argparse.Namespace) -> int:
     plate_res = [r for r in settings.resolutions if r >= 32] or list(settings.resolutions)
     plate_methods = dict(PLATE_METHODS)
     plate_methods.update({m.name: m.params for m in PROTOTYPES if any(x.name == m.name for x in methods)})
-    plate = run_plate(ctx, plate_res, plate_methods) if not args.no_plate else None
+    plate = run_plate(ctx, plate_res, plate_methods, args.plate_phases) if not args.no_plate else None
     paths = write_reports(rows, info, Path(args.out), plate=plate)
     if not args.no_table:
         print(to_markdown(rows, info).split("### All results")[0].rstrip())
@@ -545,6 +547,8 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--no-progress", action="store_true", help="no progress bar")
     b.add_argument("--no-table", action="store_true", help="do not print the summary table")
     b.add_argument("--no-plate", action="store_true", help="skip the plate test (analytic truth)")
+    b.add_argument("--plate-phases", type=int, default=1, metavar="N",
+                   help="also run the plate test on N-1 grids shifted by k/N of a cell (default 1: its own grid)")
     b.add_argument("--methods", action="append", metavar="LABELS",
                    help="only these methods, comma-separated labels as in the table (e.g. solid-angle,raycast-64@n1); "
                         "also the numpy-only prototype solid-angle-tensor")

@@ -108,3 +108,36 @@ def test_plate_rows_bake_a_prototype_on_the_cpu(monkeypatch):
     rows = run_plate(None, [16], {"solid-angle-tensor": PROTOTYPES[0].params})
     assert [(r["method"], r["height"]) for r in rows] == [("solid-angle-tensor", 0.5), ("solid-angle-tensor", 2.0)]
     assert rows[0]["estimate"] > rows[1]["estimate"] > 0.0
+
+
+def test_plate_phases_move_the_grid_and_report_the_range(monkeypatch, capsys):
+    monkeypatch.setattr(plate, "plate_cases", lambda: [plate.plate_case("above", 0.5)])
+    seen = []
+
+    class Probe:  # reads back how far the bounds moved, as its "occlusion"
+        def __init__(self, bounds):
+            self.shift = bounds[0, 0] + 2.0
+
+        def occlusion(self, points, normals):
+            return np.array([0.554 + self.shift])
+
+    def bake_fn(vertices, faces, res, bounds, **params):
+        seen.append(np.asarray(bounds))
+        return Probe(np.asarray(bounds))
+
+    rows = plate.plate_rows(bake_fn, {"probe": {}}, [32], phases=2)
+    assert [r["phase"] for r in rows] == [0.0, 0.5]
+    case = plate.plate_case("above", 0.5)
+    cell = (case.bounds[1] - case.bounds[0]) / 32
+    assert np.array_equal(seen[0], case.bounds)
+    assert np.allclose(seen[1] - case.bounds, 0.5 * cell * plate.PHASE_DIRECTION)
+    md = plate.plate_markdown(rows)
+    assert "Error over 2 grid phases" in md
+    lo, hi = rows[0]["error"], rows[1]["error"]
+    assert f"| probe | 32 | above | {lo:+.3f} … {hi:+.3f} |" in md
+    assert md.count("| probe | 32 |") == 2   # the phase-0 table and the range table
+    with pytest.raises(ValueError, match="at least 1"):
+        plate.plate_rows(bake_fn, {"probe": {}}, [32], phases=0)
+    assert main(["bench", "accuracy", "--quick", "--plate-phases", "0"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "--plate-phases must be at least 1" in err

@@ -415,8 +415,9 @@ def plot(rows: list[dict], path: Path, renderer: str, y_max: float = 0.3) -> Non
     plt.close(fig)
 
 
-def run_plate(ctx, resolutions: Sequence[int], methods: Optional[dict] = None) -> list[dict]:
-    """The plate test (:mod:`aogpu.bench.plate`) for ``methods`` (default :data:`PLATE_METHODS`)."""
+def run_plate(ctx, resolutions: Sequence[int], methods: Optional[dict] = None, phases: int = 1) -> list[dict]:
+    """The plate test (:mod:`aogpu.bench.plate`) for ``methods`` (default :data:`PLATE_METHODS`),
+    on ``phases`` grid phases (:func:`~aogpu.bench.plate.plate_rows`)."""
     from ..bake import bake
     from .plate import plate_rows
 
@@ -425,7 +426,7 @@ def run_plate(ctx, resolutions: Sequence[int], methods: Optional[dict] = None) -
             return reference_bake((vertices, faces), res, bounds=bounds, **params)
         return bake((vertices, faces), res, bounds=bounds, context=ctx, **params)
 
-    return plate_rows(bake_fn, methods or PLATE_METHODS, resolutions)
+    return plate_rows(bake_fn, methods or PLATE_METHODS, resolutions, phases)
 
 
 def write_reports(rows: list[dict], info: dict, out_dir: Path,

@@ -82,23 +82,44 @@ def evaluate_case(volume: AOVolume, case: PlateCase) -> float:
     return float(volume.occlusion(np.zeros((1, 3)), case.normal[None])[0])
 
 
-def plate_rows(bake_fn, methods: dict, resolutions) -> list[dict]:
-    """Rows ``{method, resolution, placement, height, truth, estimate, error}`` for every case;
-    ``bake_fn(vertices, faces, resolution, bounds, **params)`` makes the volume."""
+#: The way :func:`plate_rows` shifts the bounds for other grid phases, in cells (not along
+#: an axis or a diagonal, so no phase repeats another's alignment on any axis).
+PHASE_DIRECTION = np.array([1.0, 0.7, 0.3])
+
+
+def phase_bounds(bounds: np.ndarray, resolution: int, phase: float) -> np.ndarray:
+    """``bounds`` (2, 3) moved by ``phase`` (a fraction of a cell) along :data:`PHASE_DIRECTION`:
+    the same case on a grid that lies differently under the receiver."""
+    b = np.asarray(bounds, dtype=np.float64)
+    return b + phase * (b[1] - b[0]) / resolution * PHASE_DIRECTION
+
+
+def plate_rows(bake_fn, methods: dict, resolutions, phases: int = 1) -> list[dict]:
+    """Rows ``{method, resolution, placement, height, phase, truth, estimate, error}`` for
+    every case; ``bake_fn(vertices, faces, resolution, bounds, **params)`` makes the volume.
+    ``phases`` > 1 also bakes each case on grids shifted by ``k / phases`` of a cell
+    (:func:`phase_bounds`); phase 0 is the test's own grid."""
+    if int(phases) < 1:
+        raise ValueError(f"phases must be at least 1, not {phases}")
     rows = []
     for name, params in methods.items():
         for res in resolutions:
             for case in plate_cases():
-                vol = bake_fn(case.vertices, case.faces, res, case.bounds, **params)
-                est = evaluate_case(vol, case)
-                rows.append({"method": name, "resolution": int(res), "placement": case.placement,
-                             "height": case.height, "truth": case.truth, "estimate": est,
-                             "error": est - case.truth})
+                for k in range(int(phases)):
+                    phase = k / int(phases)
+                    vol = bake_fn(case.vertices, case.faces, res, phase_bounds(case.bounds, res, phase), **params)
+                    est = evaluate_case(vol, case)
+                    rows.append({"method": name, "resolution": int(res), "placement": case.placement,
+                                 "height": case.height, "phase": phase, "truth": case.truth, "estimate": est,
+                                 "error": est - case.truth})
     return rows
 
 
 def plate_markdown(rows: list[dict]) -> str:
-    """One table per placement: estimate (error) per method and resolution, against the truth."""
+    """One table per placement: estimate (error) per method and resolution, against the truth,
+    on the test's grid; with more phases, a last table of the errors' range over them."""
+    phased = [r for r in rows if r.get("phase", 0.0) != 0.0]
+    all_rows, rows = rows, [r for r in rows if r.get("phase", 0.0) == 0.0]
     lines = ["### Plate test (analytic truth; `aogpu.bench.plate`)", ""]
     for placement in dict.fromkeys(r["placement"] for r in rows):
         sel = [r for r in rows if r["placement"] == placement]
@@ -112,5 +133,21 @@ def plate_markdown(rows: list[dict]) -> str:
             worst = max(abs(c["error"]) for c in cells.values())
             lines.append(f"| {key[0]} | {key[1]} | " + " | ".join(
                 f"{cells[h]['estimate']:.3f} ({cells[h]['error']:+.3f})" for h in heights) + f" | {worst:.3f} |")
+        lines.append("")
+    if phased:
+        n = len({r["phase"] for r in all_rows})
+        heights = list(dict.fromkeys(r["height"] for r in all_rows))
+        lines += [f"**Error over {n} grid phases** (bounds moved by k/{n} of a cell along "
+                  f"{tuple(PHASE_DIRECTION.tolist())}): min … max", "",
+                  "| method | res | placement | " + " | ".join(f"h = {h:g}" for h in heights) + " | max abs error |",
+                  "|---|---:|---|" + "---:|" * (len(heights) + 1)]
+        for key in dict.fromkeys((r["method"], r["resolution"], r["placement"]) for r in all_rows):
+            sel = [r for r in all_rows if (r["method"], r["resolution"], r["placement"]) == key]
+            spans = []
+            for h in heights:
+                e = [r["error"] for r in sel if r["height"] == h]
+                spans.append(f"{min(e):+.3f} … {max(e):+.3f}")
+            worst = max(abs(r["error"]) for r in sel)
+            lines.append(f"| {key[0]} | {key[1]} | {key[2]} | " + " | ".join(spans) + f" | {worst:.3f} |")
         lines.append("")
     return "\n".join(lines)
