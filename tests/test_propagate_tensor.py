@@ -14,7 +14,7 @@ from aogpu.voxelize import grid_vertices
 
 
 def _summary(parts: np.ndarray) -> np.ndarray:
-    """One source's tensor channels (1, 16) from area vectors (P, 3) in mesh units."""
+    """One source's tensor channels (1, 16) from the area vectors (P, 3) of its parts."""
     s = np.linalg.norm(parts, axis=1)
     v = np.zeros((1, tensor.TENSOR_CHANNELS))
     v[0, 4:7] = (parts * parts / s[:, None]).sum(0)
@@ -65,10 +65,12 @@ def test_seeds_keep_the_surface_area_and_pooling_adds_it():
     box.apply_translation([0.13, -0.07, 0.21])
     grid = Grid.make([[-1.0, -1.0, -1.0], [1.0, 1.0, 1.0]], 8)
     seeds = tensor.tensor_seeds(grid, grid_vertices(grid, box), np.asarray(box.faces))
-    assert seeds[..., 7].sum() == pytest.approx(box.area, rel=1e-6)   # S: every part's area (float32 vertices)
+    # S: every part's area, in grid units (cells of 0.25; float32 vertices)
+    assert seeds[..., 7].sum() == pytest.approx(box.area / 0.25 ** 2, rel=1e-6)
     assert np.abs(seeds[..., 0:3].sum(axis=(0, 1, 2))).max() < 1e-9    # a closed mesh has no net area
     pooled = tensor.pool_tensor(seeds)
-    assert pooled[..., 4:12].sum(axis=(0, 1, 2)) == pytest.approx(seeds[..., 4:12].sum(axis=(0, 1, 2)))
+    # In units of the coarse face: a quarter of the fine sums.
+    assert pooled[..., 4:12].sum(axis=(0, 1, 2)) == pytest.approx(0.25 * seeds[..., 4:12].sum(axis=(0, 1, 2)))
     two = tensor.tensor_seeds(grid, grid_vertices(grid, box), np.asarray(box.faces), two_sided=True)
     assert np.array_equal(two[..., 4:12], 2.0 * seeds[..., 4:12]) and not two[..., 0:3].any()
 

@@ -24,7 +24,7 @@ import numpy as np
 from .. import evaluate
 from ..atomic import atomic_path
 from ..bake import bake
-from ..errors import AogpuError, MeshError
+from ..errors import AogpuError, GridError, MeshError
 from ..groundtruth import MESH_UP, RECEIVER_CLASSES, GroundTruthSet, ground_truth
 from ..mesh import Mesh, load_mesh
 from ..reference.bake import bake as reference_bake
@@ -158,7 +158,7 @@ def select_methods(methods: Sequence[Method], labels: Optional[Sequence[str]]) -
     by_label = {m.label: m for m in offered}
     unknown = [lab for lab in labels if lab not in by_label]
     if unknown:
-        raise MeshError(f"unknown method {', '.join(map(repr, unknown))}; known: {', '.join(by_label)}")
+        raise GridError(f"unknown method {', '.join(map(repr, unknown))}; known: {', '.join(by_label)}")
     return [by_label[lab] for lab in dict.fromkeys(labels)]
 
 

@@ -9,15 +9,17 @@ left of it, and :func:`.propagate.axes_facing` sees that through ``sum_a |k_a|``
 too much and 1.5x on average over orientations. Two-sided foliage (plant2: every leaf is
 two coincident faces) is the worst case.
 
-What. Per cell, in mesh units, every clipped part ``a`` (area vector) adds ``S += |a|`` and
-``T += a a^T / |a|``; the cell also keeps the net area vector, the area and the area moment.
-The absolute area the cell projects toward the unit direction ``u`` is then bounded by
-Cauchy-Schwarz, ``sum |a . u| <= sqrt(S u^T T u)``, with equality for any set of parallel
-parts (one plane, or the two sides of a sheet). Front and back are ``(P -+ net . u) / 2``.
-S and T add under pooling, so coarse cells keep the bound. Everything else (bands, kernel,
+What. Per cell, every clipped part ``a`` (area vector, grid units like the rest of the cell)
+adds ``S += |a|`` and ``T += a a^T / |a|``; the cell also keeps the net area vector, the area
+and the area moment. The absolute mesh-unit area the cell projects toward ``w`` is
+``sum |a . v|`` with ``v = face * w`` (``face`` the cell's face areas), bounded by
+Cauchy-Schwarz, ``sqrt(S v^T T v)``, with equality for any set of parallel parts (one plane,
+or the two sides of a sheet). Front and back are ``(P -+ net . v) / 2``. S and T pool like
+areas (in units of the coarser face), so coarse cells keep the bound, and every channel is a
+bounded grid-unit quantity, as a fixed-point GPU port needs. Everything else (bands, kernel,
 composition, encoding) is :mod:`.propagate`'s.
 
-Measured (``aogpu bench accuracy --methods solid-angle solid-angle-tensor``; BENCHMARKS.md):
+Measured (``aogpu bench accuracy --methods solid-angle,solid-angle-tensor``; BENCHMARKS.md):
 better on four of the five shared meshes, plant2 most (0.119 to 0.091 mean RMSE at 32^3), but
 the tilted plate at h = 0.25 is 0.038 under the truth at 32^3, outside the plate goal's 0.03.
 """
@@ -30,17 +32,11 @@ from ..grid import Grid
 from .propagate import _MAX_PAIRS, clip_to_cells, propagate
 from .voxelize import candidate_pairs
 
-#: Channels per cell: net area vector (grid units, 0:3) and area (3); the diagonal of T
-#: (4:7) and S (7); T's xy, xz and yz (8:11) and 0; area times centroid (12:15) and 0.
-#: T and S are in mesh units (the same at every level), the rest like :func:`.propagate.area_seeds`.
+#: Channels per cell: net area vector (0:3) and area (3); the diagonal of T (4:7) and S (7);
+#: T's xy, xz and yz (8:11) and 0; area times centroid (12:15) and 0. All in grid units of the
+#: level (areas in units of its cell's face), like :func:`.propagate.area_seeds`.
 TENSOR_CHANNELS = 16
 _MOMENT = slice(12, 15)
-
-
-def cell_faces(cell_size: np.ndarray) -> np.ndarray:
-    """The areas (3,) of a cell's faces across x, y and z, mesh units."""
-    c = np.asarray(cell_size, dtype=np.float64)
-    return np.array([c[1] * c[2], c[0] * c[2], c[0] * c[1]])
 
 
 def tensor_seeds(grid: Grid, grid_vertices: np.ndarray, faces: np.ndarray, two_sided: bool = False) -> np.ndarray:
@@ -48,19 +44,17 @@ def tensor_seeds(grid: Grid, grid_vertices: np.ndarray, faces: np.ndarray, two_s
     (cell, triangle) pairs and clipped parts as :func:`.propagate.area_seeds`. ``two_sided``
     counts every part as two coincident faces, ``a`` and ``-a``: no net area, S and T twice."""
     nx, ny, nz = grid.resolution
-    face = cell_faces(grid.cell_size)
     tri = np.asarray(grid_vertices, dtype=np.float64)[faces]
     flat_all, pt_all = candidate_pairs(grid, grid_vertices, faces)
     out = np.zeros((nz * ny * nx, TENSOR_CHANNELS))
     for start in range(0, len(flat_all), _MAX_PAIRS):
         flat, pt = flat_all[start:start + _MAX_PAIRS], pt_all[start:start + _MAX_PAIRS]
         cell = np.stack([flat % nx, (flat // nx) % ny, flat // (nx * ny)], axis=1)
-        vec, area, centroid = clip_to_cells(tri[pt], cell.astype(np.float64))
-        a = vec * face                                   # the part's area vector, mesh units
+        a, area, centroid = clip_to_cells(tri[pt], cell.astype(np.float64))   # a: area vectors
         s = np.linalg.norm(a, axis=1)
         inv = np.where(s > 0.0, 1.0 / np.where(s > 0.0, s, 1.0), 0.0)
         values = np.zeros((len(flat), TENSOR_CHANNELS))
-        values[:, 0:3] = vec
+        values[:, 0:3] = a
         values[:, 3] = area
         values[:, 4:7] = a * a * inv[:, None]
         values[:, 7] = s
@@ -76,8 +70,8 @@ def tensor_seeds(grid: Grid, grid_vertices: np.ndarray, faces: np.ndarray, two_s
 
 
 def pool_tensor(level: np.ndarray) -> np.ndarray:
-    """The next level, as :func:`.propagate.pool`: grid-unit areas in the coarse face's units,
-    moments about the coarse corner; S and T are plain sums."""
+    """The next level, as :func:`.propagate.pool`: areas, S and T in the coarse face's units,
+    moments about the coarse corner."""
     nz, ny, nx = level.shape[:3]
     padded = np.pad(level, ((0, nz % 2), (0, ny % 2), (0, nx % 2), (0, 0)))
     out = np.zeros(((nz + 1) // 2, (ny + 1) // 2, (nx + 1) // 2, TENSOR_CHANNELS))
@@ -86,15 +80,14 @@ def pool_tensor(level: np.ndarray) -> np.ndarray:
             for cx in (0, 1):
                 child = padded[cz::2, cy::2, cx::2]
                 shift = np.array([cx, cy, cz], dtype=np.float64)
-                out[..., 0:4] += child[..., 0:4] * 0.25
-                out[..., 4:12] += child[..., 4:12]
+                out[..., 0:12] += child[..., 0:12] * 0.25
                 out[..., _MOMENT] += (child[..., _MOMENT] + child[..., 3:4] * shift) * 0.125
     return out
 
 
 def projected_area(values: np.ndarray, u: np.ndarray) -> np.ndarray:
-    """``sqrt(S u^T T u)`` (P,): the bound on the absolute area (mesh units) that sources
-    ``values`` (P, 16) project toward directions ``u`` (P, 3) (any length: it scales with |u|)."""
+    """``sqrt(S u^T T u)`` (P,): the bound on ``sum |a . u|`` over the parts of sources
+    ``values`` (P, 16), for vectors ``u`` (P, 3) (any length: it scales with |u|)."""
     t_diag, s, t_off = values[:, 4:7], values[:, 7], values[:, 8:11]
     q = (t_diag * u * u).sum(axis=1) + 2.0 * (t_off[:, 0] * u[:, 0] * u[:, 1] + t_off[:, 1] * u[:, 0] * u[:, 2]
                                               + t_off[:, 2] * u[:, 1] * u[:, 2])
@@ -104,10 +97,11 @@ def projected_area(values: np.ndarray, u: np.ndarray) -> np.ndarray:
 def tensor_facing(values: np.ndarray, k: np.ndarray, w: np.ndarray, den: np.ndarray, face: np.ndarray
                   ) -> tuple[np.ndarray, np.ndarray]:
     """Front and back solid angle (P,) for :func:`.propagate.level_sum`: the net area's
-    projection as in :func:`.propagate.axes_facing`, the absolute one from the tensor
-    (``den`` averaged over the axes; the cells are near-cubic), never below the net."""
+    projection as in :func:`.propagate.axes_facing`, the absolute one from the tensor seen
+    through ``face * w`` (``den`` averaged over the axes; the cells are near-cubic), never
+    below the net."""
     net = (k * values[:, 0:3]).sum(axis=1)
-    both = np.maximum(projected_area(values, w) / den.mean(axis=1), np.abs(net))
+    both = np.maximum(projected_area(values, face * w) / den.mean(axis=1), np.abs(net))
     return 0.5 * (both - net), 0.5 * (both + net)
 
 
