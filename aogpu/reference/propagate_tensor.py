@@ -21,7 +21,7 @@ composition, encoding) is :mod:`.propagate`'s.
 
 Measured (``aogpu bench accuracy --methods solid-angle,solid-angle-tensor``; BENCHMARKS.md):
 better on four of the five shared meshes, plant2 most (0.119 to 0.091 mean RMSE at 32^3), but
-the tilted plate at h = 0.25 is 0.038 under the truth at 32^3, outside the plate goal's 0.03.
+the tilted plate at h = 0.25 is 0.039 under the truth at 32^3, outside the plate goal's 0.03.
 """
 
 from __future__ import annotations
