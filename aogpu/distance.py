@@ -169,6 +169,9 @@ def distance(ctx: Context, grid: Grid, columns: MeshUpload, covered: moderngl.Bu
         if columns.n_pairs:
             buf["walk"] = pair_list(ctx, columns)
             buf["walk_args"] = gl.buffer(reserve=16)
+            columns.buffers["triangles"].bind_to_storage_buffer(2)
+            columns.buffers["pair_start"].bind_to_storage_buffer(3)
+            buf["walk"].bind_to_storage_buffer(7)  # indirect_args binds it there too, and its args at 6
             for seed_pass in (0, 1):
                 for walk in (0, 1):
                     shader = ctx.compute("bake/distance_seed.comp",
@@ -177,9 +180,6 @@ def distance(ctx: Context, grid: Grid, columns: MeshUpload, covered: moderngl.Bu
                     _set_metric(shader, grid)
                     if walk and seed_pass == 0:
                         indirect_args(ctx, buf["walk"], 7, buf["walk_args"])
-                    columns.buffers["triangles"].bind_to_storage_buffer(2)
-                    columns.buffers["pair_start"].bind_to_storage_buffer(3)
-                    buf["walk"].bind_to_storage_buffer(7)
                     if walk:
                         shader.run_indirect(buf["walk_args"])
                     else:

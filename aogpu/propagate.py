@@ -18,7 +18,7 @@ from .gl.context import Context
 from .gl.dispatch import cell_groups, groups_for, indirect_args
 from .grid import PROPAGATIONS, Grid  # noqa: F401  (PROPAGATIONS re-exported)
 from .solid_angle import (ACC_SCALE, FAR, FIXED_SCALE, NEAR, PART_BYTES, REG, SCATTER_CHUNK, SPAN_MARGIN,
-                          VEC4_PER_CELL, level_shapes, top_offsets)
+                          VEC4_PER_CELL, cell_faces, level_shapes, top_offsets)
 from .voxelize import MeshUpload, pair_list
 
 
@@ -120,7 +120,7 @@ def propagate_sums(ctx: Context, grid: Grid, sums: moderngl.Buffer) -> moderngl.
     shapes = level_shapes(grid.shape)
     top = len(shapes) - 1
     cell = np.asarray(grid.cell_size, dtype=np.float64)
-    face0 = (cell[1] * cell[2], cell[0] * cell[2], cell[0] * cell[1])
+    face0 = cell_faces(cell)
     owned = []
     texture = None
     try:

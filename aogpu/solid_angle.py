@@ -63,6 +63,13 @@ SCATTER_CHUNK = 64
 SPAN_MARGIN = 0.01
 
 
+def cell_faces(cell_size) -> np.ndarray:
+    """The areas (3,) of a cell's faces across x, y and z: ``(cy cz, cx cz, cx cy)`` for a cell
+    of size ``cell_size`` (3,), in its units squared."""
+    c = np.asarray(cell_size, dtype=np.float64)
+    return np.array([c[1] * c[2], c[0] * c[2], c[0] * c[1]])
+
+
 def level_shapes(shape: tuple[int, int, int]) -> list[tuple[int, int, int]]:
     """Array shapes (nz, ny, nx) of the pyramid's levels, level 0 first."""
     shapes = [tuple(int(s) for s in shape)]

@@ -118,7 +118,6 @@ def plate_rows(bake_fn, methods: dict, resolutions, phases: int = 1) -> list[dic
 def plate_markdown(rows: list[dict]) -> str:
     """One table per placement: estimate (error) per method and resolution, against the truth,
     on the test's grid; with more phases, a last table of the errors' range over them."""
-    phased = [r for r in rows if r.get("phase", 0.0) != 0.0]
     all_rows, rows = rows, [r for r in rows if r.get("phase", 0.0) == 0.0]
     lines = ["### Plate test (analytic truth; `aogpu.bench.plate`)", ""]
     for placement in dict.fromkeys(r["placement"] for r in rows):
@@ -134,7 +133,7 @@ def plate_markdown(rows: list[dict]) -> str:
             lines.append(f"| {key[0]} | {key[1]} | " + " | ".join(
                 f"{cells[h]['estimate']:.3f} ({cells[h]['error']:+.3f})" for h in heights) + f" | {worst:.3f} |")
         lines.append("")
-    if phased:
+    if len(rows) < len(all_rows):  # other grid phases too
         n = len({r["phase"] for r in all_rows})
         heights = list(dict.fromkeys(r["height"] for r in all_rows))
         lines += [f"**Error over {n} grid phases** (bounds moved by k/{n} of a cell along "

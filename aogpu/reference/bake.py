@@ -46,17 +46,12 @@ def bake(mesh: MeshSource, options: Union[BakeOptions, Resolution, None] = None,
     grid = opts.grid(m)
     timings = {}
     if opts.propagation == "solid-angle":
+        seeds_of, propagate_of = ((propagate_tensor.tensor_seeds, propagate_tensor.propagate_tensor)
+                                  if summary == "tensor" else (solid_angle.area_seeds, solid_angle.propagate))
         t0 = time.perf_counter()
-        if summary == "tensor":
-            seeds = propagate_tensor.tensor_seeds(grid, grid_vertices(grid, m), m.faces, opts.two_sided)
-        else:
-            seeds = solid_angle.area_seeds(grid, grid_vertices(grid, m), m.faces, opts.two_sided)
+        seeds = seeds_of(grid, grid_vertices(grid, m), m.faces, opts.two_sided)
         t1 = time.perf_counter()
-        if summary == "tensor":
-            field = propagate_tensor.propagate_tensor(seeds, grid.cell_size)
-        else:
-            field = solid_angle.propagate(seeds, grid.cell_size)
-        data = solid_angle.encode(field)
+        data = solid_angle.encode(propagate_of(seeds, grid.cell_size))
         t2 = time.perf_counter()
         timings.update(voxelize=t1 - t0, sweep=t2 - t1, encode=0.0, total=t2 - t0)
         settings = opts.metadata(m, "reference")

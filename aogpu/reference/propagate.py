@@ -8,7 +8,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..grid import DIRECTION_EPSILON, Grid
-from ..solid_angle import OCTANT_SR, REG, TIE, band_weight, level_shapes, tap_table, top_taps
+from ..solid_angle import OCTANT_SR, REG, TIE, band_weight, cell_faces, level_shapes, tap_table, top_taps
 from .voxelize import candidate_pairs
 
 _MAX_PAIRS = 1 << 20
@@ -87,19 +87,21 @@ def area_seeds(grid: Grid, grid_vertices: np.ndarray, faces: np.ndarray, two_sid
     return out.reshape((nz, ny, nx, 12))
 
 
-def pool(level: np.ndarray) -> np.ndarray:
-    """The next pyramid level (ceil halves of each axis, missing children 0): areas in units of
-    the coarse face (sum / 4), moments about the coarse corner in coarse cells."""
+def pool(level: np.ndarray, scaled: slice = slice(0, 8), moment: slice = slice(8, 11)) -> np.ndarray:
+    """The next pyramid level (ceil halves of each axis, missing children 0): the channels
+    ``scaled`` (areas, channel 3 among them) in units of the coarse face (sum / 4), the area
+    moments ``moment`` about the coarse corner in coarse cells; the rest stay 0. The defaults
+    are :func:`area_seeds`' layout."""
     nz, ny, nx = level.shape[:3]
     padded = np.pad(level, ((0, nz % 2), (0, ny % 2), (0, nx % 2), (0, 0)))
-    out = np.zeros(((nz + 1) // 2, (ny + 1) // 2, (nx + 1) // 2, 12))
+    out = np.zeros(((nz + 1) // 2, (ny + 1) // 2, (nx + 1) // 2, level.shape[-1]))
     for cz in (0, 1):
         for cy in (0, 1):
             for cx in (0, 1):
                 child = padded[cz::2, cy::2, cx::2]
                 shift = np.array([cx, cy, cz], dtype=np.float64)
-                out[..., 0:8] += child[..., 0:8] * 0.25
-                out[..., 8:11] += (child[..., 8:11] + child[..., 3:4] * shift) * 0.125
+                out[..., scaled] += child[..., scaled] * 0.25
+                out[..., moment] += (child[..., moment] + child[..., 3:4] * shift) * 0.125
     return out
 
 
@@ -135,7 +137,7 @@ def level_sum(src: np.ndarray, cell: np.ndarray, face0: np.ndarray, rec_shape: t
     area, mom = src[..., 3], src[..., moment]
     with np.errstate(invalid="ignore", divide="ignore"):
         centroid = np.where(area[..., None] > 0.0, mom / np.where(area > 0.0, area, 1.0)[..., None], 0.5)
-    face = np.array([cell[1] * cell[2], cell[0] * cell[2], cell[0] * cell[1]])
+    face = cell_faces(cell)
     nz, ny, nx = rec_shape
     out = np.zeros((nz, ny, nx, RESULT_CHANNELS))
     z, y, x = np.meshgrid(np.arange(nz), np.arange(ny), np.arange(nx), indexing="ij")
@@ -220,7 +222,7 @@ def propagate(seeds: np.ndarray, cell_size: np.ndarray, pool=pool, **summary) ->
     ``pool`` and ``summary`` (``facing``, ``moment`` of :func:`level_sum`) are for other
     summaries of a cell's surface than :func:`area_seeds`' (:mod:`.propagate_tensor`)."""
     cell = np.asarray(cell_size, dtype=np.float64)
-    face0 = np.array([cell[1] * cell[2], cell[0] * cell[2], cell[0] * cell[1]])
+    face0 = cell_faces(cell)
     shapes = level_shapes(seeds.shape[:3])
     levels = [np.asarray(seeds, dtype=np.float64)]
     for _ in shapes[1:]:

@@ -29,7 +29,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..grid import Grid
-from .propagate import _MAX_PAIRS, clip_to_cells, propagate
+from .propagate import _MAX_PAIRS, clip_to_cells, pool, propagate
 from .voxelize import candidate_pairs
 
 #: Channels per cell: net area vector (0:3) and area (3); the diagonal of T (4:7) and S (7);
@@ -70,19 +70,9 @@ def tensor_seeds(grid: Grid, grid_vertices: np.ndarray, faces: np.ndarray, two_s
 
 
 def pool_tensor(level: np.ndarray) -> np.ndarray:
-    """The next level, as :func:`.propagate.pool`: areas, S and T in the coarse face's units,
+    """The next level, by :func:`.propagate.pool`: areas, S and T in the coarse face's units,
     moments about the coarse corner."""
-    nz, ny, nx = level.shape[:3]
-    padded = np.pad(level, ((0, nz % 2), (0, ny % 2), (0, nx % 2), (0, 0)))
-    out = np.zeros(((nz + 1) // 2, (ny + 1) // 2, (nx + 1) // 2, TENSOR_CHANNELS))
-    for cz in (0, 1):
-        for cy in (0, 1):
-            for cx in (0, 1):
-                child = padded[cz::2, cy::2, cx::2]
-                shift = np.array([cx, cy, cz], dtype=np.float64)
-                out[..., 0:12] += child[..., 0:12] * 0.25
-                out[..., _MOMENT] += (child[..., _MOMENT] + child[..., 3:4] * shift) * 0.125
-    return out
+    return pool(level, scaled=slice(0, 12), moment=_MOMENT)
 
 
 def projected_area(values: np.ndarray, u: np.ndarray) -> np.ndarray:
