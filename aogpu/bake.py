@@ -10,6 +10,7 @@ import numpy as np
 
 from .encode import encode_to_buffer, read_volume
 from .gl.context import Context, default_context
+from .gl.octants import check_octant_layout, scratch_octant_texture
 from .grid import N_OCTANTS, Grid, Resolution
 from .cache import BakeCache
 from .distance import MAX_DISTANCE_RESOLUTION, distance, is_closed, read_distance, upload_distance
@@ -20,7 +21,7 @@ from . import propagate as propagate_stage
 from . import sweep as sweep_stage
 from . import voxelize as voxelize_stage
 from .options import BakeOptions
-from .sweep import read_swept, sweep
+from .sweep import full_box, read_swept, sweep
 from .voxelize import occupied_box, upload, voxelize
 from .volume import AOVolume
 
@@ -42,6 +43,8 @@ def check_device(options: BakeOptions, grid: Grid, ctx: Context, *, n_vertices: 
             f"resolution {grid.resolution} exceeds this device's largest 3D texture ({limit}); "
             "use a smaller resolution"
         )
+    if options.propagation != "solid-angle":  # the sweep's seeds and swept values
+        check_octant_layout(grid.resolution, limit)
     if options.distance:
         limit3 = MAX_DISTANCE_RESOLUTION
         if any(n > m for n, m in zip(grid.resolution, limit3)):
@@ -62,8 +65,8 @@ def check_device(options: BakeOptions, grid: Grid, ctx: Context, *, n_vertices: 
             f"above the memory budget of {format_bytes(budget)}; lower the resolution or raise the "
             "budget (memory_budget= or AOGPU_MEMORY_BUDGET)"
         )
-    # The shaders index storage buffers of up to 8 values (the sweep) or 24 (the solid-angle
-    # sums) per cell. GL promises access only up to GL_MAX_SHADER_STORAGE_BLOCK_SIZE (128 MiB
+    # The shaders index storage buffers of up to 8 values (the distance propagation) or 24
+    # (the solid-angle sums) per cell. GL promises access only up to GL_MAX_SHADER_STORAGE_BLOCK_SIZE (128 MiB
     # on llvmpipe, which in fact computes 192 MiB correctly; other drivers need not), and past
     # 2^31 values an int index wraps.
     ssbo = ctx.max_storage_block_size
@@ -193,9 +196,12 @@ def _run_stages(ctx: Context, grid: Grid, m: Mesh, methods: tuple[str, str], opt
             coverage = voxelize(ctx, grid, mesh_gpu, opts.two_sided)
             resources.append(coverage)
         with _stage(ctx, timings, "sweep"):
-            swept = sweep(ctx, grid, coverage.seeds, opts.combine, occupied=box, method=methods[1],
-                          exclude_self=opts.exclude_self)
-            resources.append(swept)
+            # The context's swept texture, reused from bake to bake (a new one costs as much
+            # as the sweep on llvmpipe); cleared when the sweep skips cells, which must read 0.
+            skips = box is not None and not np.array_equal(box, full_box(grid))
+            swept = scratch_octant_texture(ctx, "bake swept", grid.resolution, "f4", clear=skips)
+            sweep(ctx, grid, coverage.seeds, opts.combine, occupied=box, method=methods[1],
+                  out=swept, exclude_self=opts.exclude_self)
         result = None
         if opts.distance:
             with _stage(ctx, timings, DISTANCE_STAGE):

@@ -12,25 +12,28 @@ import numpy as np
 
 from .gl.context import Context
 from .gl.dispatch import dispatch_2d
+from .gl.octants import octant_layout
 from .grid import Grid
 
 
-def encode(ctx: Context, grid: Grid, swept: moderngl.Buffer) -> moderngl.Texture3D:
-    """Encode into a new RGBA32F 3D texture with LINEAR filtering and CLAMP_TO_EDGE."""
+def encode(ctx: Context, grid: Grid, swept: moderngl.Texture3D) -> moderngl.Texture3D:
+    """Encode the swept octant texture (:func:`aogpu.sweep.sweep`) into a new RGBA32F 3D
+    texture with LINEAR filtering and CLAMP_TO_EDGE."""
     ctx.make_current()
     texture = ctx.gl.texture3d(grid.resolution, 4, dtype="f4")
     texture.filter = (moderngl.LINEAR, moderngl.LINEAR)
     texture.repeat_x = texture.repeat_y = texture.repeat_z = False
     shader = ctx.compute("bake/encode.comp")
     shader["u_res"].value = grid.resolution
-    swept.bind_to_storage_buffer(1)
+    shader["u_octant_step"].value = octant_layout(grid.resolution).step
+    swept.bind_to_image(1, read=True, write=False)
     texture.bind_to_image(0, read=False, write=True)
     shader.run(*dispatch_2d((grid.n_cells + 63) // 64))
     ctx.gl.memory_barrier()
     return texture
 
 
-def encode_to_buffer(ctx: Context, grid: Grid, swept: moderngl.Buffer) -> moderngl.Buffer:
+def encode_to_buffer(ctx: Context, grid: Grid, swept: moderngl.Texture3D) -> moderngl.Buffer:
     """The same texels as :func:`encode`, into a buffer (16 bytes a cell, (z, y, x) order) for
     a bake that only reads the volume back: no 3D texture is made. On llvmpipe an image store
     into a 3D texture and reading it back both go through its tiled layout; this costs ~15%
@@ -38,7 +41,8 @@ def encode_to_buffer(ctx: Context, grid: Grid, swept: moderngl.Buffer) -> modern
     texels = ctx.gl.buffer(reserve=16 * grid.n_cells)
     shader = ctx.compute("bake/encode.comp", {"AO_ENCODE_TO_BUFFER": 1})
     shader["u_res"].value = grid.resolution
-    swept.bind_to_storage_buffer(1)
+    shader["u_octant_step"].value = octant_layout(grid.resolution).step
+    swept.bind_to_image(1, read=True, write=False)
     texels.bind_to_storage_buffer(2)
     shader.run(*dispatch_2d((grid.n_cells + 63) // 64))
     ctx.gl.memory_barrier()

@@ -15,11 +15,15 @@ from . import solid_angle
 #: Memory a bake may use unless told otherwise (``memory_budget=`` or ``$AOGPU_MEMORY_BUDGET``).
 DEFAULT_MEMORY_BUDGET = 4 << 30
 
-#: GPU bytes per cell: seeds (8 x u32), coverage (u32), swept (8 x f32), RGBA32F texture.
-DEVICE_BYTES_PER_CELL = 4 * N_OCTANTS + 4 + 4 * N_OCTANTS + 16
+#: GPU bytes per cell: seeds (8 x u32, a buffer and, during the sweep, its copy in an octant
+#: texture), coverage (u32), swept values (8 x f32, an octant texture), the encoded RGBA32F texels.
+DEVICE_BYTES_PER_CELL = 2 * 4 * N_OCTANTS + 4 + 4 * N_OCTANTS + 16
+#: Bytes per cell of the sweep's largest storage buffer: the seeds (the swept values are a
+#: texture, :mod:`aogpu.gl.octants`).
+LARGEST_BUFFER_BYTES_PER_CELL = 4 * N_OCTANTS
 #: Host bytes per cell at the readback peak: the texture's bytes plus the array copied from them.
 HOST_BYTES_PER_CELL = 2 * 16
-#: Extra host bytes per cell with ``keep_octants`` (the swept buffer's bytes and their copy).
+#: Extra host bytes per cell with ``keep_octants`` (the swept texture's bytes and their copy).
 HOST_OCTANT_BYTES_PER_CELL = 2 * 4 * N_OCTANTS
 
 #: Extra GPU bytes per cell with ``distance``: the propagation's 8 packed cells, seed distance
@@ -37,7 +41,7 @@ class MemoryEstimate:
 
     device: int
     host: int
-    largest_buffer: int  # bytes of the biggest single shader storage buffer (seeds or swept)
+    largest_buffer: int  # bytes of the biggest single shader storage buffer
 
     @property
     def total(self) -> int:
@@ -53,7 +57,7 @@ def estimate_memory(resolution: Resolution, n_vertices: int = 0, n_faces: int = 
     host = HOST_BYTES_PER_CELL * cells + (HOST_OCTANT_BYTES_PER_CELL * cells if keep_octants else 0)
     device = DEVICE_BYTES_PER_CELL * cells + mesh
     return MemoryEstimate(device=device, host=host,
-                          largest_buffer=4 * N_OCTANTS * cells)
+                          largest_buffer=LARGEST_BUFFER_BYTES_PER_CELL * cells)
 
 
 def with_solid_angle(need: MemoryEstimate, resolution: Resolution) -> MemoryEstimate:
@@ -71,7 +75,7 @@ def with_distance(need: MemoryEstimate, resolution: Resolution, n_faces: int = 0
     # metric triangles, the columns layout and the winding rows: a few vec4 per face
     extra = DEVICE_DISTANCE_BYTES_PER_CELL * cells + 4 * 36 * int(n_faces)
     return MemoryEstimate(device=need.device + extra, host=need.host + HOST_DISTANCE_BYTES_PER_CELL * cells,
-                          largest_buffer=need.largest_buffer)
+                          largest_buffer=max(need.largest_buffer, 4 * N_OCTANTS * cells))  # 8 packed cells
 
 
 def parse_memory_budget(value: object) -> int:

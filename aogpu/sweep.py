@@ -25,6 +25,7 @@ import numpy as np
 
 from .errors import GridError
 from .gl.context import Context, device_choice
+from .gl.octants import octant_layout, octant_texture, read_octants, scratch_octant_texture
 from .grid import COMBINE_MODES, DEFAULT_COMBINE, DEFAULT_EXCLUDE_SELF, SWEEP_METHODS, Grid, N_OCTANTS, combine_lambda
 
 
@@ -77,15 +78,16 @@ def full_box(grid: Grid) -> np.ndarray:
 
 def sweep(ctx: Context, grid: Grid, seeds: moderngl.Buffer, combine: str = DEFAULT_COMBINE,
           occupied: Optional[np.ndarray] = None, method: Optional[str] = None,
-          out: Optional[moderngl.Buffer] = None, exclude_self: bool = DEFAULT_EXCLUDE_SELF) -> moderngl.Buffer:
-    """Run all 8 sweeps over ``seeds``; returns the (8, nz, ny, nx) float32 buffer.
+          out: Optional[moderngl.Texture3D] = None, exclude_self: bool = DEFAULT_EXCLUDE_SELF) -> moderngl.Texture3D:
+    """Run all 8 sweeps over ``seeds`` (the voxeliser's buffer); returns the swept
+    values' octant texture (float32, :mod:`aogpu.gl.octants`; :func:`read_swept` reads it).
 
     ``exclude_self`` stores what each cell's upstream neighbours show it, without its own
     seed (Willmott's self-occlusion-free variant).
 
     ``occupied`` is an inclusive (2, 3) cell box, (x, y, z) order (``lo > hi``: empty). Cells
-    whose upstream cone misses it are not computed and keep the output buffer's value. Into
-    a new buffer (``out=None``, cleared), the box must hold every non-zero seed; into the
+    whose upstream cone misses it are not computed and keep the output texture's value. Into
+    a new texture (``out=None``, cleared), the box must hold every non-zero seed; into the
     previous bake's ``out``, every changed seed (an incremental re-bake).
     """
     ctx.make_current()
@@ -93,11 +95,15 @@ def sweep(ctx: Context, grid: Grid, seeds: moderngl.Buffer, combine: str = DEFAU
     box = full_box(grid) if occupied is None else np.asarray(occupied, dtype=np.int64)
     swept = out
     if swept is None:
-        swept = ctx.gl.buffer(reserve=4 * N_OCTANTS * grid.n_cells)
-        if not np.array_equal(box, full_box(grid)):
-            swept.clear()  # skipped cells must read as 0
-    seeds.bind_to_storage_buffer(0)
-    swept.bind_to_storage_buffer(1)
+        # Skipped cells must read as 0; with nothing skipped the sweep writes every texel.
+        swept = octant_texture(ctx, grid.resolution, "f4", clear=not np.array_equal(box, full_box(grid)))
+    # The voxeliser's atomic max wants a storage buffer (image atomics were 1.5-3x slower on
+    # llvmpipe); the sweep reads up to 3 seeds a cell and wants an image. The buffer is in the
+    # texture's texel order, so the copy is one upload on the device.
+    seed_texture = scratch_octant_texture(ctx, "sweep seeds", grid.resolution, "u4", clear=False)
+    seed_texture.write(seeds)
+    seed_texture.bind_to_image(0, read=True, write=False)
+    swept.bind_to_image(1, read=True, write=True)
     defines = {"AO_COMBINE": combine_define(combine), "AO_EXCLUDE_SELF": int(bool(exclude_self))}
     if method == "rows":
         defines["SWEEP_LOCAL_SIZE"] = _local_size(grid)
@@ -105,6 +111,7 @@ def sweep(ctx: Context, grid: Grid, seeds: moderngl.Buffer, combine: str = DEFAU
     else:
         shader = ctx.compute("bake/sweep_planes.comp", defines)
     shader["u_res"].value = grid.resolution
+    shader["u_octant_step"].value = octant_layout(grid.resolution).step
     if combine == "scaled":
         shader["u_combine_lambda"].value = combine_lambda(grid.resolution)
     shader["u_occupied_lo"].value = tuple(int(v) for v in box[0])
@@ -119,11 +126,11 @@ def sweep(ctx: Context, grid: Grid, seeds: moderngl.Buffer, combine: str = DEFAU
         for k in range(nx + ny + nz - 2):
             shader["u_plane"].value = k
             shader.run((nx + 7) // 8, (ny + 7) // 8, N_OCTANTS)
-            ctx.gl.memory_barrier(ctx.gl.SHADER_STORAGE_BARRIER_BIT)
+            ctx.gl.memory_barrier(ctx.gl.SHADER_IMAGE_ACCESS_BARRIER_BIT)
     ctx.gl.memory_barrier()
     return swept
 
 
-def read_swept(grid: Grid, swept: moderngl.Buffer) -> np.ndarray:
+def read_swept(grid: Grid, swept: moderngl.Texture3D) -> np.ndarray:
     """Swept values as (8, nz, ny, nx) float32."""
-    return np.frombuffer(swept.read(), dtype=np.float32).reshape((N_OCTANTS,) + grid.shape).copy()
+    return read_octants(swept, grid.resolution)

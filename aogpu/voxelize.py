@@ -29,6 +29,7 @@ import numpy as np
 from .errors import GridError
 from .gl.context import Context, device_choice
 from .gl.dispatch import groups_for
+from .gl.octants import octant_layout
 from .gl.scan import exclusive_scan
 from .grid import VOXELIZE_METHODS, Grid, N_OCTANTS
 from .mesh import Mesh
@@ -67,7 +68,8 @@ class MeshUpload:
 
 @dataclass
 class Coverage:
-    """GPU buffers: ``seeds`` (8 * cells uint32 float bits) and ``covered`` (cells uint32)."""
+    """GPU buffers: ``seeds`` (8 * cells uint32 float bits, in the octant texture's texel
+    order, :mod:`aogpu.gl.octants`) and ``covered`` (cells uint32)."""
 
     seeds: moderngl.Buffer
     covered: moderngl.Buffer
@@ -314,6 +316,7 @@ def _voxelize_raster(ctx: Context, grid: Grid, mesh_gpu: MeshUpload, defines: di
     program = ctx.program("bake/voxelize.vert", "bake/voxelize.frag", "bake/voxelize.geom", defines=defines)
     side = max(grid.resolution)
     program["u_res"].value = grid.resolution
+    program["u_octant_step"].value = octant_layout(grid.resolution).step
     program["u_plane_size"].value = float(side)
     mesh_gpu.buffers["normals"].bind_to_storage_buffer(2)
     vao = gl.vertex_array(program, [(mesh_gpu.buffers["vbo"], "3f", "in_grid")],
@@ -339,6 +342,7 @@ def _voxelize_columns(ctx: Context, grid: Grid, mesh_gpu: MeshUpload, defines: d
     indexed = "pair_triangle" in mesh_gpu.buffers
     shader = ctx.compute("bake/voxelize_columns.comp", {**defines, "AO_PAIR_TRIANGLE": int(indexed)})
     shader["u_res"].value = grid.resolution
+    shader["u_octant_step"].value = octant_layout(grid.resolution).step
     shader["u_pairs"].value = mesh_gpu.n_pairs
     mesh_gpu.buffers["triangles"].bind_to_storage_buffer(2)
     mesh_gpu.buffers["pair_start"].bind_to_storage_buffer(3)
@@ -359,6 +363,7 @@ def clear_box(ctx: Context, grid: Grid, coverage: Coverage, box: np.ndarray) -> 
     shader["u_res"].value = grid.resolution
     shader["u_box_lo"].value = tuple(int(v) for v in box[0])
     shader["u_box_hi"].value = tuple(int(v) for v in box[1])
+    shader["u_octant_step"].value = octant_layout(grid.resolution).step
     coverage.seeds.bind_to_storage_buffer(0)
     coverage.covered.bind_to_storage_buffer(1)
     shader.run(*(int(e + 3) // 4 for e in extent))
@@ -367,7 +372,7 @@ def clear_box(ctx: Context, grid: Grid, coverage: Coverage, box: np.ndarray) -> 
 
 def read_seeds(grid: Grid, coverage: Coverage) -> np.ndarray:
     """Seeds as (8, nz, ny, nx) float32."""
-    return np.frombuffer(coverage.seeds.read(), dtype=np.float32).reshape((N_OCTANTS,) + grid.shape).copy()
+    return octant_layout(grid.resolution).octants(np.frombuffer(coverage.seeds.read(), dtype=np.float32)).copy()
 
 
 def read_covered(grid: Grid, coverage: Coverage) -> np.ndarray:

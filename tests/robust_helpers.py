@@ -14,6 +14,7 @@ from hypothesis import HealthCheck, settings
 from hypothesis import strategies as st
 
 from aogpu.grid import DEFAULT_COMBINE, DEFAULT_EXCLUDE_SELF, Grid, N_OCTANTS
+from aogpu.gl.octants import octant_layout, upload_octants
 from aogpu.sweep import read_swept, sweep
 
 _COMMON = dict(derandomize=True, database=None, deadline=None, print_blob=True,
@@ -120,7 +121,7 @@ def gpu_sweep(ctx, seeds: np.ndarray, combine: str = DEFAULT_COMBINE,
     nz, ny, nx = seeds.shape[1:]
     grid = unit_grid((nx, ny, nz))
     ctx.make_current()
-    buf = ctx.gl.buffer(np.ascontiguousarray(seeds, dtype=np.float32).tobytes())
+    buf = ctx.gl.buffer(octant_layout(grid.resolution).texels(np.asarray(seeds, dtype=np.float32)).tobytes())
     swept = None
     try:
         swept = sweep(ctx, grid, buf, combine, occupied=occupied, method=method, exclude_self=exclude_self)
@@ -138,7 +139,7 @@ def gpu_encode(ctx, swept: np.ndarray) -> np.ndarray:
     nz, ny, nx = swept.shape[1:]
     grid = unit_grid((nx, ny, nz))
     ctx.make_current()
-    buf = ctx.gl.buffer(np.ascontiguousarray(swept, dtype=np.float32).tobytes())
+    buf = upload_octants(ctx, grid.resolution, swept)
     tex = None
     try:
         tex = encode(ctx, grid, buf)

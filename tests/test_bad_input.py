@@ -206,8 +206,9 @@ def test_memory_estimate_counts_the_stage_buffers():
 
     est = estimate_memory((10, 20, 30), n_vertices=100, n_faces=50)
     cells = 6000
-    # seeds 32 + covered 4 + swept 32 + texture 16 bytes a cell; mesh 12 V + 24 F bytes.
-    assert est.device == 84 * cells + 12 * 100 + 24 * 50
+    # seeds 32 (and their copy for the sweep, 32) + covered 4 + swept 32 + texture 16 bytes a
+    # cell; mesh 12 V + 24 F bytes. The largest storage buffer is the seeds'.
+    assert est.device == 116 * cells + 12 * 100 + 24 * 50
     assert est.host == 32 * cells and est.largest_buffer == 32 * cells
     assert estimate_memory((10, 20, 30), keep_octants=True).host == 96 * cells
 
@@ -224,6 +225,24 @@ def test_device_texture_limit(ctx):
 
     with pytest.raises(GridError, match="largest 3D texture \\(64\\)"):
         check_device(BakeOptions(combine="willmott"), Grid.make([[0, 0, 0], [1, 1, 1]], 65), Small())
+
+
+def test_octant_texture_limit(ctx):
+    """The 8 octants of a cell sit side by side along the grid's shortest axis in one 3D
+    texture: a device whose textures can't hold 8 of it refuses the bake, saying how to fit."""
+    from aogpu.bake import check_device
+    from aogpu.gl.octants import octant_layout
+    from aogpu.grid import Grid
+    from aogpu.options import BakeOptions
+
+    class Small:
+        max_3d_texture_size = 64
+        max_storage_block_size = 1 << 30
+
+    assert octant_layout((20, 9, 30)).axis == 1 and octant_layout((9, 9, 9)).axis == 2
+    check_device(BakeOptions(), Grid.make([[0, 0, 0], [1, 1, 1]], (60, 8, 60)), Small())  # 8 x 8 = 64
+    with pytest.raises(GridError, match="along y in a texture 72 texels long.*shortest axis at most 8 cells"):
+        check_device(BakeOptions(), Grid.make([[0, 0, 0], [1, 1, 1]], (60, 9, 60)), Small())
 
 
 def test_released_context():

@@ -19,6 +19,7 @@ import aogpu
 from aogpu import reference as ref
 from aogpu.options import BakeOptions
 from aogpu.encode import encode, read_volume
+from aogpu.gl.octants import upload_octants
 from aogpu.grid import COMBINE_MODES, DIRECTION_EPSILON, OCTANT_SIGNS, Grid
 from aogpu.mesh import load_mesh
 from aogpu.sweep import SWEEP_METHODS
@@ -303,7 +304,7 @@ def test_encode_synthetic(ctx, rng):
     swept[:, 0] = 0.25  # isotropic layer: no direction
     nz, ny, nx = shape
     grid = Grid.make([[0, 0, 0], [nx, ny, nz]], (nx, ny, nz))
-    buf = ctx.gl.buffer(swept.tobytes())
+    buf = upload_octants(ctx, grid.resolution, swept)
     tex = encode(ctx, grid, buf)
     got = read_volume(grid, tex)
     buf.release()

@@ -124,14 +124,16 @@ def bake_many(ctx, n: int, warmup: int) -> dict:
 
 
 def kept_objects(ctx) -> set:
-    """ids of the GL objects the context keeps between bakes (mesh uploads, Context.keep)."""
-    return {id(b) for _, upload in ctx._kept.values() for b in upload.buffers.values()}
+    """ids of the GL objects the context keeps between bakes: mesh uploads (Context.keep) and
+    the sweep's working textures (Context.scratch, one a role, replaced when the size changes)."""
+    kept = {id(b) for _, upload in ctx._kept.values() for b in upload.buffers.values()}
+    return kept | {id(resource) for _, resource in ctx._scratch.values()}
 
 
 def check_flat(stats: dict, n: int) -> None:
-    # Every bake made GL objects (coverage, swept, texture; the upload unless kept) and
-    # released them.
-    assert stats["made"] >= 4 * n
+    # Every bake made GL objects (coverage's two buffers and the encoded texels; the upload
+    # unless kept) and released them. The sweep's textures are the context's (kept_objects).
+    assert stats["made"] >= 3 * n
     # Programs are compiled once per (shader, defines) and then reused.
     assert stats["programs_end"] == stats["programs_warm"]
     # Flat: the mixed bakes average ~0.3 MiB of arrays each, so keeping even a tenth of each
@@ -293,7 +295,9 @@ def test_gl_errors_in_a_stage_raise_and_release(ctx, monkeypatch):
     try:
         with pytest.raises(aogpu.GPUError, match="GL_INVALID_OPERATION in the encode stage"):
             aogpu.bake(mesh, 8, context=ctx)
-        assert len(log.objects) >= 6 and not log.live()
+        # coverage (2), the two framebuffers above and the encoded texels; the mesh's upload and
+        # the sweep's textures are the context's, made by the first bake
+        assert len(log.objects) >= 5 and not log.live()
     finally:
         log.restore()
         ctx.unbind_framebuffer()

@@ -78,6 +78,7 @@ def test_encode_to_buffer_matches_the_texture_encode(ctx, rng):
     """The bake's encode (into a buffer, read back) and LiveBake's (into the texture) store the
     same bits, on random swept values including nearly solid cells and exact ties."""
     from aogpu.encode import encode, encode_to_buffer, read_volume
+    from aogpu.gl.octants import upload_octants
     from aogpu.grid import Grid
 
     for res in ((5, 7, 3), (16, 16, 16), (33, 2, 17)):
@@ -85,7 +86,7 @@ def test_encode_to_buffer_matches_the_texture_encode(ctx, rng):
         swept = rng.uniform(0, 1, (8,) + grid.shape).astype(np.float32)
         swept[:, 0] = 0.5  # all octants equal: D = 0
         swept[:, -1] = 1.0 - rng.uniform(0, 1e-6, swept[:, -1].shape).astype(np.float32)
-        buf = ctx.gl.buffer(swept.tobytes())
+        buf = upload_octants(ctx, grid.resolution, swept)
         tex, texels = encode(ctx, grid, buf), encode_to_buffer(ctx, grid, buf)
         try:
             assert read_volume(grid, tex).tobytes() == read_volume(grid, texels).tobytes()

@@ -339,9 +339,9 @@ def test_long_sweeps_do_not_underflow_badly(ctx, res):
 
 
 def test_long_sweep_at_the_storage_limit(ctx):
-    """256 x 256 x 64 is the largest grid llvmpipe's 128 MiB storage blocks hold (8 x 4 bytes a
-    cell). Octant 7 fills the last eighth of the buffers, so its far corner is the last value
-    the shader reads and writes. Rows this long also need the sweep split into dispatches:
+    """256 x 256 x 64 is the largest grid llvmpipe's 128 MiB storage blocks hold (the seeds' 8 x 4
+    bytes a cell). Octant 7 fills the last eighth of the buffer and of the octant textures, so its
+    far corner is the last value the shaders read and write. Rows this long also need the sweep split into dispatches:
     llvmpipe stops any shader loop after 65535 iterations, which left whole rows unwritten
     (zeros) at 256 x 256 before. Octants 0 and 7 are checked against the full float64 sweep."""
     from aogpu.reference.sweep import COMBINE_FUNCTIONS, sweep_positive

@@ -24,7 +24,7 @@ from ..grid import Longest
 from ..incremental import LiveBake, touched_box
 from ..mesh import Mesh, load_mesh
 from ..sweep import SWEEP_METHODS, full_box, sweep
-from ..voxelize import VOXELIZE_METHODS, occupied_box, upload, voxelize
+from ..voxelize import VOXELIZE_METHODS, occupied_box, read_seeds, upload, voxelize
 from .native import native_sweep
 from .stages import cold_start, format_process_table, format_wall_table, process_table, wall_table
 
@@ -183,7 +183,7 @@ def run(meshes: Sequence[Path], resolutions: Sequence[int], repeats: int, scalin
                 grid = BakeOptions(resolution=res).grid(ref_mesh)
                 up = upload(ctx, grid, ref_mesh, "columns")
                 cov = voxelize(ctx, grid, up)
-                seeds = np.frombuffer(cov.seeds.read(), np.float32).reshape((8,) + grid.shape)
+                seeds = read_seeds(grid, cov)
                 up.release()
                 cov.release()
 

@@ -63,6 +63,22 @@ def _egl_unbind() -> None:
         egl.eglMakeCurrent(display, None, None, None)
 
 
+def _egl_function(name: str, require_current: bool = False) -> int:
+    """``eglGetProcAddress(name)``, or 0 without libEGL (or, with ``require_current``, when
+    no EGL context is current: a GLX window's functions are not EGL's to give)."""
+    try:
+        egl = ctypes.CDLL("libEGL.so.1")
+    except OSError:
+        return 0
+    if require_current:
+        egl.eglGetCurrentContext.restype = ctypes.c_void_p
+        if not egl.eglGetCurrentContext():
+            return 0
+    egl.eglGetProcAddress.restype = ctypes.c_void_p
+    egl.eglGetProcAddress.argtypes = [ctypes.c_char_p]
+    return egl.eglGetProcAddress(name.encode()) or 0
+
+
 class Context:
     """A standalone moderngl context plus a cache of compiled programs.
 
@@ -105,6 +121,8 @@ class Context:
         self._programs: dict[tuple, Any] = {}
         self._kept: OrderedDict[tuple, tuple[weakref.ref, Any]] = OrderedDict()
         self.compile_seconds: dict[str, float] = {}
+        self._functions: dict[str, int] = {}
+        self._scratch: dict[str, tuple[Hashable, Any]] = {}
 
     @classmethod
     def wrap(cls, gl: moderngl.Context) -> "Context":
@@ -124,6 +142,8 @@ class Context:
         self._programs = {}
         self._kept = OrderedDict()
         self.compile_seconds = {}
+        self._functions = {}
+        self._scratch = {}
         return self
 
     # -- device facts -------------------------------------------------------------------
@@ -187,6 +207,19 @@ class Context:
         self.gl.__enter__()
         _last_backend = self.backend
 
+    def gl_function(self, name: str) -> int:
+        """The address of GL entry point ``name`` for this context (0 when it can't be found):
+        for what moderngl does not wrap, such as ``glClearTexImage``. EGL's and OSMesa's
+        lookups; a window's context (GLX, or EGL under Wayland) tries EGL's, else gives 0."""
+        if name not in self._functions:
+            address = 0
+            if self._loader is not None:
+                address = self._loader.load_opengl_function(name)
+            elif self.backend in ("egl", "window"):
+                address = _egl_function(name, require_current=self.backend == "window")
+            self._functions[name] = address
+        return self._functions[name]
+
     def unbind_framebuffer(self) -> None:
         """Bind framebuffer 0. Call before releasing a framebuffer that is bound: moderngl
         remembers the bound one and re-binds it after creating the next framebuffer, which
@@ -225,6 +258,24 @@ class Context:
         return self._programs[key]
 
     # -- resources kept between calls ------------------------------------------------------
+    def scratch(self, role: str, key: Hashable, make: Callable[[], Any]) -> Any:
+        """Working memory for one ``role`` (say, the sweep's seed texture), reused by the next
+        call with the same ``key`` (its size and type) and replaced by one with another: at
+        most one resource a role, freed by :meth:`release`. llvmpipe zero-fills every new
+        texture, which cost as much as the sweep itself at 64^3 (4 ms for 8 MiB, bunny). The
+        contents are the last user's: callers clear what they need cleared and must not
+        release it themselves."""
+        self.make_current()
+        entry = self._scratch.get(role)
+        if entry is not None and entry[0] == key:
+            return entry[1]
+        if entry is not None:
+            entry[1].release()
+            del self._scratch[role]
+        resource = make()
+        self._scratch[role] = (key, resource)
+        return resource
+
     def keep(self, owner: Any, key: Hashable, make: Callable[[], Any]) -> Any:
         """The resource ``make()`` built for ``owner`` and ``key``, built once and kept.
 
@@ -274,6 +325,9 @@ class Context:
         for _, resource in self._kept.values():
             resource.release()
         self._kept.clear()
+        for _, resource in self._scratch.values():
+            resource.release()
+        self._scratch.clear()
         if getattr(self, "_owns_gl", True):
             self.gl.release()
         if self._loader is not None:

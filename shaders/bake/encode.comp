@@ -4,9 +4,10 @@
 // Into the volume texture, or (AO_ENCODE_TO_BUFFER: a bake that only reads the volume back)
 // into a buffer in the texture's texel order, with the same arithmetic.
 #include "lib/conventions.glsl"
+#include "bake/octant_texels.glsl"
 
 layout(local_size_x = 64) in;
-layout(std430, binding = 1) readonly buffer Swept { float swept[]; };  // [o][z][y][x]
+layout(r32f, binding = 1) readonly uniform image3D u_swept;  // octant texels
 #ifndef AO_ENCODE_TO_BUFFER
 #define AO_ENCODE_TO_BUFFER 0  // GLSL has no implicit 0 for an undefined macro
 #endif
@@ -26,10 +27,11 @@ void main()
     int cell = int(gl_GlobalInvocationID.x + gl_GlobalInvocationID.y * gl_NumWorkGroups.x * gl_WorkGroupSize.x);
     if (cell >= nCells)
         return;
+    ivec3 cell3 = ivec3(cell % u_res.x, (cell / u_res.x) % u_res.y, cell / (u_res.x * u_res.y));
     float v[8];
     float total = 0.0;
     for (int o = 0; o < 8; ++o) {
-        v[o] = swept[o * nCells + cell];
+        v[o] = imageLoad(u_swept, octantTexel(o, cell3)).x;
         total += v[o];
     }
     // D_axis = sum of v over octants with s_axis = -1 minus those with s_axis = +1, taken as
@@ -54,9 +56,6 @@ void main()
 #if AO_ENCODE_TO_BUFFER
     texels[cell] = vec4(xyz, w);
 #else
-    int x = cell % u_res.x;
-    int y = (cell / u_res.x) % u_res.y;
-    int z = cell / (u_res.x * u_res.y);
-    imageStore(u_volume, ivec3(x, y, z), vec4(xyz, w));
+    imageStore(u_volume, cell3, vec4(xyz, w));
 #endif
 }

@@ -19,7 +19,7 @@ void main()
     if (u_occupied_hi.x < u_occupied_lo.x || any(lessThan(ivec3(xf, yf, zf), first)))
         return;  // upstream of the start box: keeps the buffer's value
     int x = unflip(xf, s.x, u_res.x), y = unflip(yf, s.y, u_res.y), z = unflip(zf, s.z, u_res.z);
-    float w = uintBitsToFloat(seeds[cellIndex(o, x, y, z)]);
+    float w = seedValue(o, x, y, z);
     float a = xf > 0 ? sweptValue(o, x - s.x, y, z) : 0.0;
     float b = yf > 0 ? sweptValue(o, x, y - s.y, z) : 0.0;
     float c = zf > 0 ? sweptValue(o, x, y, z - s.z) : 0.0;

@@ -33,13 +33,13 @@ void main()
             float prev = first.x > 0 ? sweptValue(o, unflip(first.x - 1, s.x, nx), y, z) : 0.0;
             for (int xf = first.x; xf < nx; ++xf) {
                 int x = unflip(xf, s.x, nx);
-                float w = uintBitsToFloat(seeds[cellIndex(o, x, y, z)]);
+                float w = seedValue(o, x, y, z);
                 float b = hasY ? sweptValue(o, x, y - s.y, z) : 0.0;
                 float c = hasZ ? sweptValue(o, x, y, z - s.z) : 0.0;
                 prev = sweepCell(o, x, y, z, w, prev, b, c);
             }
         }
-        memoryBarrierBuffer();
+        memoryBarrierImage();
         barrier();
     }
 }

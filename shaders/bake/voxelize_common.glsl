@@ -112,7 +112,8 @@ void columnDepthRange(ivec2 pix, int axis, vec3 a, vec3 b, vec3 c, out int k0, o
 }
 
 #ifdef AO_VOXELIZE_WRITES
-layout(std430, binding = 0) buffer Seeds { uint seeds[]; };      // [o][z][y][x], float bits
+#include "bake/octant_texels.glsl"
+layout(std430, binding = 0) buffer Seeds { uint seeds[]; };      // octant texel order, float bits
 layout(std430, binding = 1) buffer Covered { uint covered[]; };  // [z][y][x], 0 or 1
 
 // Test every cell of column `pix` that the triangle's plane can reach and record coverage
@@ -122,16 +123,17 @@ void voxelizeColumn(ivec2 pix, int axis, vec3 a, vec3 b, vec3 c, float faceSeeds
 {
     int k0, k1;
     columnDepthRange(pix, axis, a, b, c, k0, k1);
-    int nCells = u_res.x * u_res.y * u_res.z;
+    int stride = octantStride(u_res);
     for (int k = k0; k <= k1; ++k) {
         ivec3 cell = cellFromPlane(pix, k, axis);
         if (!triangleTouchesBox(vec3(cell) + 0.5, 0.5, a, b, c))
             continue;
         int idx = (cell.z * u_res.y + cell.y) * u_res.x + cell.x;
         covered[idx] = 1u;
+        int first = octantIndex(cell, u_res);
         for (int o = 0; o < 8; ++o) {
             if (faceSeeds[o] > 0.0)
-                atomicMax(seeds[o * nCells + idx], floatBitsToUint(faceSeeds[o]));
+                atomicMax(seeds[first + o * stride], floatBitsToUint(faceSeeds[o]));
         }
     }
 }
