@@ -27,6 +27,7 @@ import numpy as np
 
 from .gl.context import Context
 from .gl.dispatch import cell_groups, groups_for, indirect_args
+from .gl.octants import octant_layout, octant_texture, read_octants
 from .grid import Grid, N_OCTANTS
 from .mesh import Mesh
 from .sweep import _local_size, diagonal_chunks
@@ -74,11 +75,16 @@ def is_closed(mesh: Mesh) -> bool:
     return bool(np.all(np.isin(reverse, keys)))
 
 
+#: Triangles a row of the metric-triangle texture (3 RGBA32F texels each; distance_common.glsl).
+METRIC_TRIANGLES_PER_ROW = 2048
+
+
 @dataclass
 class DistanceUpload:
-    """The mesh laid out for the distance passes: metric triangles and the winding rows."""
+    """The mesh laid out for the distance passes: metric triangles (a texture, 3 texels a
+    triangle, :data:`METRIC_TRIANGLES_PER_ROW` a row) and the winding rows."""
 
-    buffers: dict[str, moderngl.Buffer]
+    buffers: dict[str, moderngl.Buffer | moderngl.Texture]
     n_faces: int
     n_row_pairs: int
 
@@ -89,9 +95,10 @@ class DistanceUpload:
 
 @dataclass
 class DistanceResult:
-    """GPU buffers of one distance bake (read them with :func:`read_distance`)."""
+    """GPU buffers of one distance bake (read them with :func:`read_distance`); ``nearest``,
+    the propagation's 8 nearest cells a cell, is an octant texture (:mod:`aogpu.gl.octants`)."""
 
-    buffers: dict[str, moderngl.Buffer]
+    buffers: dict[str, moderngl.Buffer | moderngl.Texture3D]
     signed: bool
 
     def release(self) -> None:
@@ -113,9 +120,10 @@ def upload_distance(ctx: Context, grid: Grid, mesh: Mesh, signed: bool) -> Dista
     """Upload what the distance passes need beyond the voxeliser's column pairs (O(faces) numpy)."""
     gl = ctx.gl
     verts = grid_vertices(grid, mesh)
-    metric = np.zeros((len(mesh.faces), 3, 4), dtype=np.float32)
-    metric[:, :, :3] = metric_vertices(grid, verts)[mesh.faces]
-    buffers = {"metric": gl.buffer(metric.tobytes())}
+    rows = max(1, -(-len(mesh.faces) // METRIC_TRIANGLES_PER_ROW))
+    metric = np.zeros((rows * METRIC_TRIANGLES_PER_ROW, 3, 4), dtype=np.float32)
+    metric[:len(mesh.faces), :, :3] = metric_vertices(grid, verts)[mesh.faces]
+    buffers = {"metric": gl.texture((3 * METRIC_TRIANGLES_PER_ROW, rows), 4, metric.tobytes(), dtype="f4")}
     n_pairs = 0
     if signed:
         first, count = row_pairs(grid, verts, mesh.faces)
@@ -149,18 +157,19 @@ def distance(ctx: Context, grid: Grid, columns: MeshUpload, covered: moderngl.Bu
     gl = ctx.gl
     n = grid.n_cells
     nx, ny, nz = grid.resolution
-    buf: dict[str, moderngl.Buffer] = {}
+    buf: dict[str, moderngl.Buffer | moderngl.Texture3D] = {}
     try:
         buf["seed_distance"] = gl.buffer(np.full(n, 0x7F800000, dtype=np.uint32).tobytes())  # +inf
         buf["seed_triangle"] = gl.buffer(np.full(n, _NO_TRIANGLE, dtype=np.uint32).tobytes())
-        buf["nearest"] = gl.buffer(reserve=4 * N_OCTANTS * n)
+        # every texel is written by the propagation (it skips nothing)
+        buf["nearest"] = octant_texture(ctx, grid.resolution, "i4", clear=False)
         buf["nearest_cell"] = gl.buffer(reserve=4 * n)
         buf["best_triangle"] = gl.buffer(reserve=4 * n)
         buf["winding"] = gl.buffer(reserve=4 * n)
         buf["distance"] = gl.buffer(reserve=4 * n)
         buf["refined_triangle"] = gl.buffer(reserve=4 * n)
         signed = "winding_tris" in upload.buffers
-        upload.buffers["metric"].bind_to_storage_buffer(8)
+        upload.buffers["metric"].use(0)  # distance_common.glsl's u_metric_triangles
         buf["seed_distance"].bind_to_storage_buffer(4)
         buf["seed_triangle"].bind_to_storage_buffer(5)
 
@@ -191,13 +200,14 @@ def distance(ctx: Context, grid: Grid, columns: MeshUpload, covered: moderngl.Bu
 
         # 2. propagation over the 8 octant sweeps
         covered.bind_to_storage_buffer(0)
-        buf["nearest"].bind_to_storage_buffer(1)
+        buf["nearest"].bind_to_image(1, read=True, write=True)
         if method == "rows":
             local = _local_size(grid)
             shader = ctx.compute("bake/distance_sweep_rows.comp", {"SWEEP_LOCAL_SIZE": local})
         else:
             shader = ctx.compute("bake/distance_sweep_planes.comp")
         shader["u_res"].value = grid.resolution
+        shader["u_octant_step"].value = octant_layout(grid.resolution).step
         _set_metric(shader, grid)
         if method == "rows":
             for d0, d1 in diagonal_chunks(grid, local):  # the sweep's loop budget holds
@@ -208,7 +218,7 @@ def distance(ctx: Context, grid: Grid, columns: MeshUpload, covered: moderngl.Bu
             for k in range(nx + ny + nz - 2):
                 shader["u_plane"].value = k
                 shader.run((nx + 7) // 8, (ny + 7) // 8, N_OCTANTS)
-                gl.memory_barrier(gl.SHADER_STORAGE_BARRIER_BIT)
+                gl.memory_barrier(gl.SHADER_IMAGE_ACCESS_BARRIER_BIT)
         gl.memory_barrier()
 
         # 3. resolve: nearest occupied cell, first triangle estimate
@@ -217,6 +227,8 @@ def distance(ctx: Context, grid: Grid, columns: MeshUpload, covered: moderngl.Bu
         buf["best_triangle"].bind_to_storage_buffer(7)
         shader = ctx.compute("bake/distance_resolve.comp")
         shader["u_res"].value = grid.resolution
+        shader["u_octant_step"].value = octant_layout(grid.resolution).step
+        buf["nearest"].bind_to_image(1, read=True, write=False)
         _set_metric(shader, grid)
         shader.run(*groups)
         gl.memory_barrier()
@@ -268,7 +280,7 @@ def read_distance(grid: Grid, result: DistanceResult, everything: bool = False) 
 
     out = {"distance": read("distance", np.float32, grid.shape)}
     if everything:
-        out["nearest"] = unpack_cells(read("nearest", np.int32, (N_OCTANTS,) + grid.shape), grid)
+        out["nearest"] = unpack_cells(read_octants(result.buffers["nearest"], grid.resolution, np.int32), grid)
         out["nearest_cell"] = unpack_cells(read("nearest_cell", np.int32, grid.shape), grid)
         out["seed_triangle"] = read("seed_triangle", np.uint32, grid.shape)
         out["seed_distance"] = read("seed_distance", np.float32, grid.shape)

@@ -26,8 +26,9 @@ HOST_BYTES_PER_CELL = 2 * 16
 #: Extra host bytes per cell with ``keep_octants`` (the swept texture's bytes and their copy).
 HOST_OCTANT_BYTES_PER_CELL = 2 * 4 * N_OCTANTS
 
-#: Extra GPU bytes per cell with ``distance``: the propagation's 8 packed cells, seed distance
-#: and triangle, nearest cell, best and refined triangle, winding, its row counts, the field.
+#: Extra GPU bytes per cell with ``distance``: the propagation's 8 packed cells (an octant
+#: texture), seed distance and triangle, nearest cell, best and refined triangle, winding, its
+#: row counts, the field.
 DEVICE_DISTANCE_BYTES_PER_CELL = 4 * N_OCTANTS + 4 * 9
 #: Extra host bytes per cell with ``distance``: the field's bytes and their copy.
 HOST_DISTANCE_BYTES_PER_CELL = 2 * 4
@@ -75,7 +76,7 @@ def with_distance(need: MemoryEstimate, resolution: Resolution, n_faces: int = 0
     # metric triangles, the columns layout and the winding rows: a few vec4 per face
     extra = DEVICE_DISTANCE_BYTES_PER_CELL * cells + 4 * 36 * int(n_faces)
     return MemoryEstimate(device=need.device + extra, host=need.host + HOST_DISTANCE_BYTES_PER_CELL * cells,
-                          largest_buffer=max(need.largest_buffer, 4 * N_OCTANTS * cells))  # 8 packed cells
+                          largest_buffer=need.largest_buffer)  # its 8 packed cells a cell: a texture
 
 
 def parse_memory_budget(value: object) -> int:

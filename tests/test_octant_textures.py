@@ -48,7 +48,7 @@ def test_upload_and_read_back(ctx, rng, res):
 def test_clear_with_and_without_gl_clear_tex_image(ctx, monkeypatch):
     res = (6, 5, 4)
     ones = np.ones((8, 4, 5, 6), np.float32)
-    for dtype in ("f4", "u4"):
+    for dtype in ("f4", "u4", "i4"):  # swept values, seeds' bits, the distance's packed cells
         tex = upload_octants(ctx, res, ones, dtype)
         try:
             clear_texture(ctx, tex)

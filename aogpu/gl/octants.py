@@ -25,14 +25,10 @@ import numpy as np
 from ..errors import GridError
 from ..grid import N_OCTANTS
 
-_GL_RED = 0x1903
-_GL_RED_INTEGER = 0x8D94
-_GL_FLOAT = 0x1406
-_GL_UNSIGNED_INT = 0x1405
-
-#: moderngl texture dtypes the octant textures use: float values, and float bits as uint for
-#: the voxeliser's atomic max (non-negative floats order like their bit patterns).
-DTYPES = ("f4", "u4")
+#: moderngl texture dtypes the octant textures use: float values (swept), uint (the seeds'
+#: float bits) and int (the distance propagation's packed cells).
+DTYPES = ("f4", "u4", "i4")
+_CLEAR_FORMATS = {"f4": (0x1903, 0x1406), "u4": (0x8D94, 0x1405), "i4": (0x8D94, 0x1404)}
 
 
 @dataclass(frozen=True)
@@ -126,9 +122,11 @@ def upload_octants(ctx, resolution: tuple[int, int, int], octants: np.ndarray,
     return texture
 
 
-def read_octants(texture: moderngl.Texture3D, resolution: tuple[int, int, int]) -> np.ndarray:
-    """The texture as (8, nz, ny, nx) float32 (a "u4" texture's bits read as the floats they are)."""
-    texels = np.frombuffer(texture.read(), dtype=np.float32)
+def read_octants(texture: moderngl.Texture3D, resolution: tuple[int, int, int],
+                 dtype: type = np.float32) -> np.ndarray:
+    """The texture as (8, nz, ny, nx) ``dtype`` (a "u4" texture's bits read as float32 are the
+    seeds' values)."""
+    texels = np.frombuffer(texture.read(), dtype=dtype)
     return octant_layout(resolution).octants(texels).copy()
 
 
@@ -140,7 +138,7 @@ def clear_texture(ctx, texture: moderngl.Texture3D) -> None:
         clear = ctypes.CFUNCTYPE(None, ctypes.c_uint, ctypes.c_int, ctypes.c_uint, ctypes.c_uint,
                                  ctypes.c_void_p)(address)
         zero = (ctypes.c_uint32 * 4)()
-        fmt, kind = (_GL_RED, _GL_FLOAT) if texture.dtype == "f4" else (_GL_RED_INTEGER, _GL_UNSIGNED_INT)
+        fmt, kind = _CLEAR_FORMATS[texture.dtype]  # GL_RED(_INTEGER), GL_FLOAT / (UNSIGNED_)INT
         clear(texture.glo, 0, fmt, kind, ctypes.cast(zero, ctypes.c_void_p))
         return
     zeros = ctx.gl.buffer(reserve=4 * int(np.prod(texture.size)))

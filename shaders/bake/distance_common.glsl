@@ -55,4 +55,17 @@ float pointTriangleDistance(vec3 p, vec3 a, vec3 b, vec3 c)
 // Triangles in metric units: three vec4 corners (w unused) per triangle.
 struct MetricTriangle { vec4 a; vec4 b; vec4 c; };
 
+// They are texels of an RGBA32F texture, 3 a triangle and METRIC_TRIANGLES_PER_ROW triangles a
+// row (aogpu.distance.upload_distance), bound to texture unit 0: texel fetches, where
+// storage-buffer loads run lane by lane on llvmpipe.
+#define METRIC_TRIANGLES_PER_ROW 2048
+layout(binding = 0) uniform sampler2D u_metric_triangles;
+
+MetricTriangle metricTriangle(uint t)
+{
+    ivec2 at = ivec2(3 * int(t % uint(METRIC_TRIANGLES_PER_ROW)), int(t / uint(METRIC_TRIANGLES_PER_ROW)));
+    return MetricTriangle(texelFetch(u_metric_triangles, at, 0), texelFetch(u_metric_triangles, at + ivec2(1, 0), 0),
+                          texelFetch(u_metric_triangles, at + ivec2(2, 0), 0));
+}
+
 #endif

@@ -7,7 +7,6 @@
 #include "bake/cell_group.glsl"
 
 layout(std430, binding = 7) readonly buffer BestTriangle { uint bestTriangle[]; };
-layout(std430, binding = 8) readonly buffer MetricTriangles { MetricTriangle metricTris[]; };
 layout(std430, binding = 9) readonly buffer Winding { int winding[]; };
 layout(std430, binding = 10) writeonly buffer Distance { float distanceOut[]; };
 layout(std430, binding = 11) writeonly buffer RefinedTriangle { uint refinedTriangle[]; };
@@ -34,7 +33,7 @@ void main()
         uint t = bestTriangle[indexOfCell(n, u_res)];
         if (t == 0xFFFFFFFFu || t == bestTri)
             continue;  // a triangle already tried can't be strictly nearer
-        MetricTriangle m = metricTris[t];
+        MetricTriangle m = metricTriangle(t);
         float d = pointTriangleDistance(centre, m.a.xyz, m.b.xyz, m.c.xyz);
         if (d < best) {
             best = d;

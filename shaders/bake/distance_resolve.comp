@@ -5,12 +5,12 @@
 #include "bake/distance_common.glsl"
 
 #include "bake/cell_group.glsl"
+#include "bake/octant_texels.glsl"
 
-layout(std430, binding = 1) readonly buffer Nearest { int nearest[]; };        // [o][z][y][x], packed
+layout(r32i, binding = 1) readonly uniform iimage3D u_nearest;                  // octant texels, packed
 layout(std430, binding = 5) readonly buffer SeedTriangle { uint seedTriangle[]; };
 layout(std430, binding = 6) writeonly buffer NearestCell { int nearestCell[]; };
 layout(std430, binding = 7) writeonly buffer BestTriangle { uint bestTriangle[]; };
-layout(std430, binding = 8) readonly buffer MetricTriangles { MetricTriangle metricTris[]; };
 
 uniform ivec3 u_res;
 
@@ -19,7 +19,6 @@ void main()
     ivec3 p = ivec3(gl_GlobalInvocationID);
     if (any(greaterThanEqual(p, u_res)))
         return;
-    int nCells = u_res.x * u_res.y * u_res.z;
     int self = indexOfCell(p, u_res);
     vec3 centre = (vec3(p) + 0.5) * u_metric;
     int best = -1;
@@ -27,7 +26,7 @@ void main()
     uint bestTri = 0xFFFFFFFFu;
     float bestDistance = 1.0 / 0.0;
     for (int o = 0; o < 8; ++o) {
-        int q = nearest[o * nCells + self];
+        int q = imageLoad(u_nearest, octantTexel(o, p)).x;
         if (q < 0)
             continue;
         ivec3 qc = unpackCell(q);
@@ -39,7 +38,7 @@ void main()
         uint t = seedTriangle[indexOfCell(qc, u_res)];
         if (t == 0xFFFFFFFFu || t == bestTri)
             continue;  // none (cannot happen: the seed pass meets the covered cells), or tried
-        MetricTriangle m = metricTris[t];
+        MetricTriangle m = metricTriangle(t);
         float d = pointTriangleDistance(centre, m.a.xyz, m.b.xyz, m.c.xyz);
         if (d < bestDistance) {
             bestDistance = d;

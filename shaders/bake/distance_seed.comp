@@ -27,7 +27,6 @@ layout(std430, binding = 2) readonly buffer Triangles { Triangle tris[]; };
 layout(std430, binding = 3) readonly buffer PairStart { uint pairStart[]; };  // F + 1 entries
 layout(std430, binding = 4) buffer SeedDistance { uint seedDistance[]; };      // per cell, float bits
 layout(std430, binding = 5) buffer SeedTriangle { uint seedTriangle[]; };      // per cell
-layout(std430, binding = 8) readonly buffer MetricTriangles { MetricTriangle metricTris[]; };
 #define PAIR_LIST_BINDING 7
 #include "bake/pair_list.glsl"
 
@@ -55,7 +54,7 @@ void main()
     Triangle t = tris[tri];
     ivec3 cell;
     if (insideOneCell(t.a.xyz, t.b.xyz, t.c.xyz, cell)) {
-        seedCell(cell, tri, metricTris[tri]);
+        seedCell(cell, tri, metricTriangle(tri));
         return;
     }
 #if DISTANCE_SEED_PASS == 0
@@ -71,7 +70,7 @@ void main()
     if (!listedPair(lo, t, pix))
         return;
     int axis = int(t.a.w);
-    MetricTriangle m = metricTris[lo];
+    MetricTriangle m = metricTriangle(uint(lo));
     int k0, k1;
     columnDepthRange(pix, axis, t.a.xyz, t.b.xyz, t.c.xyz, k0, k1);
     for (int k = k0; k <= k1; ++k) {

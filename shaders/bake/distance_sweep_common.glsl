@@ -4,11 +4,14 @@
 // (one step against s_o on each axis, as in the occlusion sweep), the candidate nearest
 // occupied cell nearest to its own centre; candidates are tried in a fixed order and only a
 // strictly smaller cost wins, as in aogpu/reference/distance.py, so the two agree exactly.
+// The nearest cells are an octant image (aogpu/gl/octants.py), as the occlusion sweep's values
+// are: on llvmpipe storage-buffer accesses loop over the SIMD lanes, image accesses do not.
 #include "lib/conventions.glsl"
 #include "bake/distance_common.glsl"
+#include "bake/octant_texels.glsl"
 
 layout(std430, binding = 0) readonly buffer Covered { uint covered[]; };  // [z][y][x]
-layout(std430, binding = 1) coherent buffer Nearest { int nearest[]; };   // [o][z][y][x], packCell or -1
+layout(r32i, binding = 1) coherent uniform iimage3D u_nearest;            // octant texels, packCell or -1
 
 uniform ivec3 u_res;  // (nx, ny, nz)
 
@@ -17,7 +20,7 @@ int unflip(int f, int s, int n) { return s > 0 ? f : n - 1 - f; }
 // One upstream candidate: the neighbour one step `st` (flipped frame) against the sweep.
 #define DISTANCE_TRY(st)                                                              \
     if (all(greaterThanEqual(f, st))) {                                              \
-        int cand = nearest[base + indexOfCell(p - (st) * s, u_res)];                  \
+        int cand = imageLoad(u_nearest, octantTexel(o, p - (st) * s)).x;              \
         if (cand >= 0) {                                                              \
             float cost = offsetCost(unpackCell(cand) - p);                            \
             if (cost < bestCost) { best = cand; bestCost = cost; }                    \
@@ -28,12 +31,11 @@ int unflip(int f, int s, int n) { return s > 0 ? f : n - 1 - f; }
 // Candidates in the order of aogpu.reference.distance.UPSTREAM: x, y, z.
 void propagateCell(int o, ivec3 s, ivec3 p, ivec3 f)
 {
-    int base = o * u_res.x * u_res.y * u_res.z;
     int self = indexOfCell(p, u_res);
     int best = covered[self] != 0u ? packCell(p) : -1;
     float bestCost = best >= 0 ? 0.0 : 1.0 / 0.0;
     DISTANCE_TRY(ivec3(1, 0, 0))
     DISTANCE_TRY(ivec3(0, 1, 0))
     DISTANCE_TRY(ivec3(0, 0, 1))
-    nearest[base + self] = best;
+    imageStore(u_nearest, octantTexel(o, p), ivec4(best));
 }

@@ -25,7 +25,7 @@ void main()
             for (int xf = 0; xf < nx; ++xf)
                 propagateCell(o, s, ivec3(unflip(xf, s.x, nx), y, z), ivec3(xf, yf, zf));
         }
-        memoryBarrierBuffer();
+        memoryBarrierImage();
         barrier();
     }
 }
