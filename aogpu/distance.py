@@ -27,7 +27,7 @@ import numpy as np
 
 from .gl.context import Context
 from .gl.dispatch import cell_groups, groups_for, indirect_args
-from .gl.octants import octant_layout, octant_texture, read_octants
+from .gl.octants import octant_layout, octant_texture, read_array, read_octants
 from .grid import Grid, N_OCTANTS
 from .mesh import Mesh
 from .sweep import _local_size, diagonal_chunks
@@ -276,7 +276,7 @@ def read_distance(grid: Grid, result: DistanceResult, everything: bool = False) 
     """The field (nz, ny, nx) float32 in mesh units as ``{"distance": ...}``; with
     ``everything`` also the intermediate buffers (``nearest`` (8, nz, ny, nx) int32, ...)."""
     def read(name: str, dtype: type, shape: tuple[int, ...]) -> np.ndarray:
-        return np.frombuffer(result.buffers[name].read(), dtype=dtype).reshape(shape).copy()
+        return read_array(result.buffers[name], shape, dtype)
 
     out = {"distance": read("distance", np.float32, grid.shape)}
     if everything:

@@ -12,7 +12,7 @@ import numpy as np
 
 from .gl.context import Context
 from .gl.dispatch import dispatch_2d
-from .gl.octants import octant_layout
+from .gl.octants import octant_layout, read_array
 from .grid import Grid
 
 
@@ -51,7 +51,7 @@ def encode_to_buffer(ctx: Context, grid: Grid, swept: moderngl.Texture3D) -> mod
 
 def read_volume(grid: Grid, texture: moderngl.Texture3D | moderngl.Buffer) -> np.ndarray:
     """The texture (or :func:`encode_to_buffer`'s buffer) as (nz, ny, nx, 4) float32."""
-    return np.frombuffer(texture.read(), dtype=np.float32).reshape(grid.shape + (4,)).copy()
+    return read_array(texture, grid.shape + (4,))
 
 
 def pack_rgba16f(data: np.ndarray) -> np.ndarray:

@@ -21,17 +21,18 @@ DEVICE_BYTES_PER_CELL = 2 * 4 * N_OCTANTS + 4 + 4 * N_OCTANTS + 16
 #: Bytes per cell of the sweep's largest storage buffer: the seeds (the swept values are a
 #: texture, :mod:`aogpu.gl.octants`).
 LARGEST_BUFFER_BYTES_PER_CELL = 4 * N_OCTANTS
-#: Host bytes per cell at the readback peak: the texture's bytes plus the array copied from them.
-HOST_BYTES_PER_CELL = 2 * 16
-#: Extra host bytes per cell with ``keep_octants`` (the swept texture's bytes and their copy).
+#: Host bytes per cell at the readback peak: the volume's array, read straight into it.
+HOST_BYTES_PER_CELL = 16
+#: Extra host bytes per cell with ``keep_octants``: the swept texture's bytes and, when the
+#: octants are not stacked along z, their transposed copy (:mod:`aogpu.gl.octants`).
 HOST_OCTANT_BYTES_PER_CELL = 2 * 4 * N_OCTANTS
 
 #: Extra GPU bytes per cell with ``distance``: the propagation's 8 packed cells (an octant
 #: texture), seed distance and triangle, nearest cell, best and refined triangle, winding, its
 #: row counts, the field.
 DEVICE_DISTANCE_BYTES_PER_CELL = 4 * N_OCTANTS + 4 * 9
-#: Extra host bytes per cell with ``distance``: the field's bytes and their copy.
-HOST_DISTANCE_BYTES_PER_CELL = 2 * 4
+#: Extra host bytes per cell with ``distance``: the field's array.
+HOST_DISTANCE_BYTES_PER_CELL = 4
 
 _UNITS = {"": 1, "K": 1 << 10, "M": 1 << 20, "G": 1 << 30, "T": 1 << 40}
 

@@ -29,7 +29,7 @@ import numpy as np
 from .errors import GridError
 from .gl.context import Context, device_choice
 from .gl.dispatch import groups_for
-from .gl.octants import octant_layout
+from .gl.octants import octant_layout, read_array
 from .gl.scan import exclusive_scan
 from .grid import VOXELIZE_METHODS, Grid, N_OCTANTS
 from .mesh import Mesh
@@ -372,9 +372,9 @@ def clear_box(ctx: Context, grid: Grid, coverage: Coverage, box: np.ndarray) -> 
 
 def read_seeds(grid: Grid, coverage: Coverage) -> np.ndarray:
     """Seeds as (8, nz, ny, nx) float32."""
-    return octant_layout(grid.resolution).octants(np.frombuffer(coverage.seeds.read(), dtype=np.float32)).copy()
+    return octant_layout(grid.resolution).octants(read_array(coverage.seeds, (N_OCTANTS * grid.n_cells,)))
 
 
 def read_covered(grid: Grid, coverage: Coverage) -> np.ndarray:
     """Coverage as (nz, ny, nx) bool."""
-    return np.frombuffer(coverage.covered.read(), dtype=np.uint32).reshape(grid.shape) != 0
+    return read_array(coverage.covered, grid.shape, np.uint32) != 0

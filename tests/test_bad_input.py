@@ -209,8 +209,8 @@ def test_memory_estimate_counts_the_stage_buffers():
     # seeds 32 (and their copy for the sweep, 32) + covered 4 + swept 32 + texture 16 bytes a
     # cell; mesh 12 V + 24 F bytes. The largest storage buffer is the seeds'.
     assert est.device == 116 * cells + 12 * 100 + 24 * 50
-    assert est.host == 32 * cells and est.largest_buffer == 32 * cells
-    assert estimate_memory((10, 20, 30), keep_octants=True).host == 96 * cells
+    assert est.host == 16 * cells and est.largest_buffer == 32 * cells  # the volume, read into its array
+    assert estimate_memory((10, 20, 30), keep_octants=True).host == 80 * cells
 
 
 def test_device_texture_limit(ctx):
