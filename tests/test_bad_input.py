@@ -291,7 +291,7 @@ def test_failed_write_keeps_the_earlier_file(tmp_path, small_volume, monkeypatch
         Path(file).write_bytes(b"PK\x03\x04 partial")
         raise OSError(28, "No space left on device")
 
-    monkeypatch.setattr(np, "savez_compressed", half_then_enospc)
+    monkeypatch.setattr(np, "savez", half_then_enospc)
     with pytest.raises(OutputError, match="No space left"):
         small_volume.save(target)
     assert target.read_bytes() == before

@@ -113,7 +113,7 @@ def test_failed_save_leaves_nothing_and_keeps_old_file(tmp_path, rng, monkeypatc
 
     def explode(*args, **kwargs):
         raise OSError("disk full")
-    monkeypatch.setattr(np, "savez_compressed", explode)
+    monkeypatch.setattr(np, "savez", explode)
     with pytest.raises(OutputError, match="disk full"):
         vol.save(path)
     assert path.read_bytes() == before

@@ -47,8 +47,10 @@ def write(volume: AOVolume, path: Path, encoding: str = "rgba32f") -> Path:
         arrays["octants"] = np.ascontiguousarray(volume.octants, dtype=np.float32)
     if volume.distance is not None:
         arrays["distance"] = np.ascontiguousarray(volume.distance, dtype=np.float32)
+    # Stored, not deflated: float32 volumes deflate to ~85% of their size (bunny 32³: 512 KiB
+    # to 434 KiB) for 13-15 ms of zlib, a tenth of a whole `aogpu bake` process.
     with atomic_path(path, suffix=".npz") as tmp:
-        np.savez_compressed(tmp, **arrays)
+        np.savez(tmp, **arrays)
     return path
 
 
