@@ -65,8 +65,8 @@ def check_device(options: BakeOptions, grid: Grid, ctx: Context, *, n_vertices: 
             f"above the memory budget of {format_bytes(budget)}; lower the resolution or raise the "
             "budget (memory_budget= or AOGPU_MEMORY_BUDGET)"
         )
-    # The shaders index storage buffers of up to 8 values (the distance propagation) or 24
-    # (the solid-angle sums) per cell. GL promises access only up to GL_MAX_SHADER_STORAGE_BLOCK_SIZE (128 MiB
+    # The shaders index storage buffers of up to 8 values (the voxeliser's seeds) or 24 (the
+    # solid-angle sums) per cell. GL promises access only up to GL_MAX_SHADER_STORAGE_BLOCK_SIZE (128 MiB
     # on llvmpipe, which in fact computes 192 MiB correctly; other drivers need not), and past
     # 2^31 values an int index wraps.
     ssbo = ctx.max_storage_block_size

@@ -25,6 +25,7 @@ from typing import Optional
 import moderngl
 import numpy as np
 
+from .errors import GridError
 from .gl.context import Context
 from .gl.dispatch import cell_groups, groups_for, indirect_args
 from .gl.octants import octant_layout, octant_texture, read_array, read_octants
@@ -121,6 +122,12 @@ def upload_distance(ctx: Context, grid: Grid, mesh: Mesh, signed: bool) -> Dista
     gl = ctx.gl
     verts = grid_vertices(grid, mesh)
     rows = max(1, -(-len(mesh.faces) // METRIC_TRIANGLES_PER_ROW))
+    if rows > int(gl.info["GL_MAX_TEXTURE_SIZE"]):
+        raise GridError(
+            f"a distance field of {len(mesh.faces)} triangles needs a texture of {rows} rows of "
+            f"{METRIC_TRIANGLES_PER_ROW} triangles, above this device's GL_MAX_TEXTURE_SIZE "
+            f"({gl.info['GL_MAX_TEXTURE_SIZE']}); simplify the mesh or bake without distance=True"
+        )
     metric = np.zeros((rows * METRIC_TRIANGLES_PER_ROW, 3, 4), dtype=np.float32)
     metric[:len(mesh.faces), :, :3] = metric_vertices(grid, verts)[mesh.faces]
     buffers = {"metric": gl.texture((3 * METRIC_TRIANGLES_PER_ROW, rows), 4, metric.tobytes(), dtype="f4")}

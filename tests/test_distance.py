@@ -287,3 +287,19 @@ def test_renderer_soft_shadow_through_the_field(ctx):
     darker = (plain - shadowed)[..., :3].max(axis=-1)
     assert (shadowed[..., :3] <= plain[..., :3] + 1e-6).all()  # a shadow only takes light away
     assert (darker > 0.05).mean() > 0.02  # and it falls somewhere visible (the ground behind)
+
+
+def test_too_many_triangles_for_the_metric_texture(ctx, monkeypatch, shared_meshes):
+    """The metric triangles are texture rows of METRIC_TRIANGLES_PER_ROW: a mesh needing more rows
+    than GL_MAX_TEXTURE_SIZE is refused with a GridError, not a GL error. The bunny at one
+    triangle a row stands in for the 33 million triangles the real layout holds on llvmpipe."""
+    import aogpu
+    from aogpu.errors import GridError
+
+    mesh = load_mesh(shared_meshes / "stanford-bunny.obj")
+    monkeypatch.setattr(ds, "METRIC_TRIANGLES_PER_ROW", 1)
+    if len(mesh.faces) <= int(ctx.gl.info["GL_MAX_TEXTURE_SIZE"]):
+        pytest.skip("this device's textures hold the bunny's triangles one a row")
+    with pytest.raises(GridError, match="GL_MAX_TEXTURE_SIZE"):
+        aogpu.bake(mesh, 8, context=ctx, distance=True)
+    assert ctx.gl.error == "GL_NO_ERROR"
