@@ -173,7 +173,8 @@ class Context:
         """The limits that matter to a bake, by GL name."""
         info = self.gl.info
         keys = [
-            "GL_MAX_3D_TEXTURE_SIZE",
+            "GL_MAX_3D_TEXTURE_SIZE",  # the volume, and 8x the shortest axis for the octant textures
+            "GL_MAX_TEXTURE_SIZE",  # rows of the distance stage's metric triangles
             "GL_MAX_COMPUTE_WORK_GROUP_SIZE",
             "GL_MAX_COMPUTE_WORK_GROUP_COUNT",
             "GL_MAX_COMPUTE_WORK_GROUP_INVOCATIONS",
