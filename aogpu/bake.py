@@ -10,7 +10,7 @@ import numpy as np
 
 from .encode import encode_to_buffer, read_volume
 from .gl.context import Context, default_context
-from .gl.octants import check_octant_layout, scratch_octant_texture
+from .gl.octants import check_octant_layout
 from .grid import N_OCTANTS, Grid, Resolution
 from .cache import BakeCache
 from .distance import MAX_DISTANCE_RESOLUTION, distance, is_closed, read_distance, upload_distance
@@ -21,7 +21,7 @@ from . import propagate as propagate_stage
 from . import sweep as sweep_stage
 from . import voxelize as voxelize_stage
 from .options import BakeOptions
-from .sweep import full_box, read_swept, sweep
+from .sweep import read_swept, sweep
 from .voxelize import occupied_box, upload, voxelize
 from .volume import AOVolume
 
@@ -196,12 +196,9 @@ def _run_stages(ctx: Context, grid: Grid, m: Mesh, methods: tuple[str, str], opt
             coverage = voxelize(ctx, grid, mesh_gpu, opts.two_sided)
             resources.append(coverage)
         with _stage(ctx, timings, "sweep"):
-            # The context's swept texture, reused from bake to bake (a new one costs as much
-            # as the sweep on llvmpipe); cleared when the sweep skips cells, which must read 0.
-            skips = box is not None and not np.array_equal(box, full_box(grid))
-            swept = scratch_octant_texture(ctx, "bake swept", grid.resolution, "f4", clear=skips)
-            sweep(ctx, grid, coverage.seeds, opts.combine, occupied=box, method=methods[1],
-                  out=swept, exclude_self=opts.exclude_self)
+            # Into the context's swept texture, reused from bake to bake (not released here).
+            swept = sweep(ctx, grid, coverage.seeds, opts.combine, occupied=box, method=methods[1],
+                          exclude_self=opts.exclude_self, reuse=True)
         result = None
         if opts.distance:
             with _stage(ctx, timings, DISTANCE_STAGE):

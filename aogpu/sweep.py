@@ -78,7 +78,8 @@ def full_box(grid: Grid) -> np.ndarray:
 
 def sweep(ctx: Context, grid: Grid, seeds: moderngl.Buffer, combine: str = DEFAULT_COMBINE,
           occupied: Optional[np.ndarray] = None, method: Optional[str] = None,
-          out: Optional[moderngl.Texture3D] = None, exclude_self: bool = DEFAULT_EXCLUDE_SELF) -> moderngl.Texture3D:
+          out: Optional[moderngl.Texture3D] = None, exclude_self: bool = DEFAULT_EXCLUDE_SELF,
+          reuse: bool = False) -> moderngl.Texture3D:
     """Run all 8 sweeps over ``seeds`` (the voxeliser's buffer); returns the swept
     values' octant texture (float32, :mod:`aogpu.gl.octants`; :func:`read_swept` reads it).
 
@@ -89,6 +90,10 @@ def sweep(ctx: Context, grid: Grid, seeds: moderngl.Buffer, combine: str = DEFAU
     whose upstream cone misses it are not computed and keep the output texture's value. Into
     a new texture (``out=None``, cleared), the box must hold every non-zero seed; into the
     previous bake's ``out``, every changed seed (an incremental re-bake).
+
+    ``reuse`` (with ``out=None``): into the context's swept texture (:meth:`Context.scratch`,
+    cleared the same way), which the next reusing sweep overwrites; the caller must not
+    release it. llvmpipe zero-fills every new texture, at the cost of a whole sweep at 64^3.
     """
     ctx.make_current()
     method = choose_method(ctx, method)
@@ -96,7 +101,9 @@ def sweep(ctx: Context, grid: Grid, seeds: moderngl.Buffer, combine: str = DEFAU
     swept = out
     if swept is None:
         # Skipped cells must read as 0; with nothing skipped the sweep writes every texel.
-        swept = octant_texture(ctx, grid.resolution, "f4", clear=not np.array_equal(box, full_box(grid)))
+        skips = not np.array_equal(box, full_box(grid))
+        swept = (scratch_octant_texture(ctx, "sweep out", grid.resolution, "f4", clear=skips) if reuse
+                 else octant_texture(ctx, grid.resolution, "f4", clear=skips))
     # The voxeliser's atomic max wants a storage buffer (image atomics were 1.5-3x slower on
     # llvmpipe); the sweep reads up to 3 seeds a cell and wants an image. The buffer is in the
     # texture's texel order, so the copy is one upload on the device.

@@ -20,7 +20,6 @@ from ..bake import STAGES, bake
 from ..options import BakeOptions
 from ..cache import BakeCache
 from ..gl.context import Context
-from ..gl.octants import scratch_octant_texture
 from ..grid import Longest
 from ..incremental import LiveBake, touched_box
 from ..mesh import Mesh, load_mesh
@@ -83,10 +82,8 @@ def _sweep_time(ctx: Context, mesh: Mesh, res: int, method: str, skip: bool, rep
     box = occupied_box(grid, mesh) if skip else full_box(grid)
 
     def once() -> float:
-        # As bake() runs it: into the context's swept texture, cleared where cells are skipped.
         t = time.perf_counter()
-        out = scratch_octant_texture(ctx, "bake swept", grid.resolution, "f4", clear=skip)
-        sweep(ctx, grid, cov.seeds, occupied=box, method=method, out=out)
+        sweep(ctx, grid, cov.seeds, occupied=box, method=method, reuse=True)  # as bake() runs it
         ctx.gl.finish()
         return time.perf_counter() - t
 

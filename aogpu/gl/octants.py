@@ -29,6 +29,8 @@ from ..grid import N_OCTANTS
 #: float bits) and int (the distance propagation's packed cells).
 DTYPES = ("f4", "u4", "i4")
 _CLEAR_FORMATS = {"f4": (0x1903, 0x1406), "u4": (0x8D94, 0x1405), "i4": (0x8D94, 0x1404)}
+#: glClearTexImage(texture, level, format, type, data)
+_CLEAR_TEX_IMAGE = ctypes.CFUNCTYPE(None, ctypes.c_uint, ctypes.c_int, ctypes.c_uint, ctypes.c_uint, ctypes.c_void_p)
 
 
 @dataclass(frozen=True)
@@ -144,8 +146,7 @@ def clear_texture(ctx, texture: moderngl.Texture3D) -> None:
     can name it (EGL, OSMesa), else an upload from a cleared buffer (a window's context)."""
     address = ctx.gl_function("glClearTexImage")
     if address:
-        clear = ctypes.CFUNCTYPE(None, ctypes.c_uint, ctypes.c_int, ctypes.c_uint, ctypes.c_uint,
-                                 ctypes.c_void_p)(address)
+        clear = _CLEAR_TEX_IMAGE(address)
         zero = (ctypes.c_uint32 * 4)()
         fmt, kind = _CLEAR_FORMATS[texture.dtype]  # GL_RED(_INTEGER), GL_FLOAT / (UNSIGNED_)INT
         clear(texture.glo, 0, fmt, kind, ctypes.cast(zero, ctypes.c_void_p))
