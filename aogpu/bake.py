@@ -226,16 +226,16 @@ def _run_stages(ctx: Context, grid: Grid, m: Mesh, methods: tuple[str, str], opt
 def _run_solid_angle(ctx: Context, grid: Grid, m: Mesh, two_sided: bool, timings: dict) -> np.ndarray:
     """The solid-angle stages under the sweep's stage names: ``voxelize`` the clipped-area sums,
     ``sweep`` the pyramid and its level sums, whose last pass writes the texture (``encode`` 0)."""
-    resources = []
+    working = propagate_stage.Working(ctx, grid)  # the context's, kept for the next bake
+    resources = [working]
     try:
         with _stage(ctx, timings, "upload"):
             mesh_gpu = voxelize_stage.upload(ctx, grid, m, "columns")
             resources.append(mesh_gpu)
         with _stage(ctx, timings, "voxelize"):
-            sums = propagate_stage.area_sums(ctx, grid, mesh_gpu, two_sided)
-            resources.append(sums)
+            sums = propagate_stage.area_sums(ctx, grid, mesh_gpu, two_sided, working)
         with _stage(ctx, timings, "sweep"):
-            texture = propagate_stage.propagate_sums(ctx, grid, sums)
+            texture = propagate_stage.propagate_sums(ctx, grid, sums, working)
             resources.append(texture)
         timings["encode"] = 0.0
         with _stage(ctx, timings, "readback"):

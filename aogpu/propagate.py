@@ -11,15 +11,55 @@ It replaces voxelise, sweep and encode; the numpy mirror is :mod:`aogpu.referenc
 
 from __future__ import annotations
 
+from typing import Optional
+
 import moderngl
 import numpy as np
 
 from .gl.context import Context
 from .gl.dispatch import cell_groups, groups_for, indirect_args
 from .grid import PROPAGATIONS, Grid  # noqa: F401  (PROPAGATIONS re-exported)
-from .solid_angle import (ACC_SCALE, FAR, FIXED_SCALE, NEAR, PART_BYTES, REG, SCATTER_CHUNK, SPAN_MARGIN,
-                          VEC4_PER_CELL, cell_faces, level_shapes, top_offsets)
+from .solid_angle import (ACC_SCALE, DEVICE_BYTES_PER_CELL, FAR, FIXED_SCALE, NEAR, PART_BYTES, REG, SCATTER_CHUNK,
+                          SPAN_MARGIN, VEC4_PER_CELL, cell_faces, level_shapes, top_offsets)
 from .voxelize import MeshUpload, pair_list
+
+#: The stage keeps its working memory on the context for the next bake of the same grid while
+#: the grid's whole working set (:data:`aogpu.solid_angle.DEVICE_BYTES_PER_CELL`) is at most
+#: this: llvmpipe zero-fills every new buffer, 16-20 ms of a 64^3 bake. Larger grids make and
+#: free theirs each bake, so a context holds no more than this after one.
+KEEP_WORKING_BYTES = 256 * 2**20
+
+
+class Working:
+    """The stage's buffers and textures for one bake on ``grid``: the context's, under a role
+    each (:meth:`Context.scratch`, not to be released by their user), when the grid's working
+    set fits :data:`KEEP_WORKING_BYTES`, else made here and freed by :meth:`release`. Their
+    contents are undefined: every user clears or overwrites what it reads."""
+
+    def __init__(self, ctx: Context, grid: Grid, keep: bool = True):
+        self.ctx = ctx
+        self.keep = keep and grid.n_cells * DEVICE_BYTES_PER_CELL <= KEEP_WORKING_BYTES
+        self._made: list = []
+
+    def buffer(self, role: str, nbytes: int) -> moderngl.Buffer:
+        return self._get(role, ("buffer", int(nbytes)), lambda: self.ctx.gl.buffer(reserve=int(nbytes)))
+
+    def field(self, role: str, shape_zyx: tuple) -> moderngl.Texture3D:
+        """One channel group (4 floats) of a level's composed result, read back by texel fetches."""
+        return self._get(role, ("field", _res(shape_zyx)), lambda: _field_texture(self.ctx.gl, shape_zyx))
+
+    def _get(self, role: str, key, make):
+        if self.keep:
+            return self.ctx.scratch("solid-angle " + role, key, make)
+        resource = make()
+        self._made.append(resource)
+        return resource
+
+    def release(self) -> None:
+        """Free what was made here (the context keeps its own)."""
+        for resource in self._made:
+            resource.release()
+        self._made.clear()
 
 
 def _field_texture(gl: moderngl.Context, shape_zyx: tuple) -> moderngl.Texture3D:
@@ -38,10 +78,13 @@ def _res(shape_zyx: tuple) -> tuple[int, int, int]:
     return int(shape_zyx[2]), int(shape_zyx[1]), int(shape_zyx[0])
 
 
-def area_sums(ctx: Context, grid: Grid, mesh_gpu: MeshUpload, two_sided: bool = False) -> moderngl.Buffer:
+def area_sums(ctx: Context, grid: Grid, mesh_gpu: MeshUpload, two_sided: bool = False,
+              working: Optional[Working] = None) -> moderngl.Buffer:
     """Fixed-point clipped-area sums, (cells, 12) uint32 (see ``solid_angle_seeds.comp``);
-    ``mesh_gpu`` must be a ``"columns"`` upload."""
-    sums = ctx.gl.buffer(reserve=4 * 12 * grid.n_cells)
+    ``mesh_gpu`` must be a ``"columns"`` upload. The buffer is the caller's to release, or with
+    ``working`` that working memory's."""
+    sums = (working.buffer("sums", 4 * 12 * grid.n_cells) if working is not None
+            else ctx.gl.buffer(reserve=4 * 12 * grid.n_cells))
     sums.clear()
     if not mesh_gpu.n_pairs:
         return sums
@@ -71,63 +114,61 @@ def area_sums(ctx: Context, grid: Grid, mesh_gpu: MeshUpload, two_sided: bool = 
     return sums
 
 
-def pyramid(ctx: Context, grid: Grid, sums: moderngl.Buffer) -> tuple[list[moderngl.Buffer], list[moderngl.Buffer]]:
+def pyramid(ctx: Context, grid: Grid, sums: moderngl.Buffer,
+            working: Working) -> tuple[list[moderngl.Buffer], list[moderngl.Buffer]]:
     """The pyramid's levels, level 0 first, and each level's list of non-empty cells (a uint
     count, then the cells' flat indices). Level 0 is ``sums`` itself, in fixed point; the
-    others are float buffers of 3 vec4 per cell. Only the buffers made here are the caller's."""
+    others are float buffers of 3 vec4 per cell. All but ``sums`` are ``working``'s."""
     shapes = level_shapes(grid.shape)
     shader = ctx.compute("bake/solid_angle_pool.comp")
     shader["u_inv_fixed_scale"].value = 1.0 / FIXED_SCALE
     levels, lists = [sums], []
-    try:
-        for i, shape in enumerate(shapes):
-            cells = int(np.prod(shape))
-            listed = ctx.gl.buffer(reserve=4 * (1 + cells))
-            lists.append(listed)
-            listed.write(np.zeros(1, dtype=np.uint32).tobytes())  # the count; cells follow
-            if i:
-                levels.append(ctx.gl.buffer(reserve=16 * VEC4_PER_CELL * cells))
-            levels[i].bind_to_storage_buffer(2)          # unwritten at level 0
-            levels[max(i - 1, 0)].bind_to_storage_buffer(0)  # read from level 2 on
-            sums.bind_to_storage_buffer(1)               # read at levels 0 and 1
-            shader["u_mode"].value = min(i, 2)
-            shader["u_fine_res"].value = _res(shapes[i - 1] if i else shape)
-            shader["u_coarse_res"].value = _res(shape)
-            listed.bind_to_storage_buffer(3)
-            shader.run(*_groups(shape))
-            ctx.gl.memory_barrier()
-    except BaseException:
-        for b in levels[1:] + lists:
-            b.release()
-        raise
+    for i, shape in enumerate(shapes):
+        cells = int(np.prod(shape))
+        listed = working.buffer(f"list {i}", 4 * (1 + cells))
+        lists.append(listed)
+        listed.write(np.zeros(1, dtype=np.uint32).tobytes())  # the count; cells follow
+        if i:  # every cell is written
+            levels.append(working.buffer(f"level {i}", 16 * VEC4_PER_CELL * cells))
+        levels[i].bind_to_storage_buffer(2)          # unwritten at level 0
+        levels[max(i - 1, 0)].bind_to_storage_buffer(0)  # read from level 2 on
+        sums.bind_to_storage_buffer(1)               # read at levels 0 and 1
+        shader["u_mode"].value = min(i, 2)
+        shader["u_fine_res"].value = _res(shapes[i - 1] if i else shape)
+        shader["u_coarse_res"].value = _res(shape)
+        listed.bind_to_storage_buffer(3)
+        shader.run(*_groups(shape))
+        ctx.gl.memory_barrier()
     return levels, lists
 
 
 def propagate(ctx: Context, grid: Grid, mesh_gpu: MeshUpload, two_sided: bool = False) -> moderngl.Texture3D:
     """The volume texture (RGBA32F, LINEAR, CLAMP_TO_EDGE) of the uploaded (``"columns"``) mesh."""
-    sums = area_sums(ctx, grid, mesh_gpu, two_sided)
+    working = Working(ctx, grid)
     try:
-        return propagate_sums(ctx, grid, sums)
+        return propagate_sums(ctx, grid, area_sums(ctx, grid, mesh_gpu, two_sided, working), working)
     finally:
-        sums.release()
+        working.release()
 
 
-def propagate_sums(ctx: Context, grid: Grid, sums: moderngl.Buffer) -> moderngl.Texture3D:
+def propagate_sums(ctx: Context, grid: Grid, sums: moderngl.Buffer,
+                   working: Optional[Working] = None) -> moderngl.Texture3D:
     """The volume texture from :func:`area_sums`: the pyramid, then from the top level down
     each level's sources scattered to its receivers and composed over the coarser result;
-    the last composition writes the texture."""
+    the last composition writes the texture (the caller's). The rest is in ``working``
+    (default: made and freed here)."""
     gl = ctx.gl
     shapes = level_shapes(grid.shape)
     top = len(shapes) - 1
     cell = np.asarray(grid.cell_size, dtype=np.float64)
     face0 = cell_faces(cell)
-    owned = []
+    local = working is None
+    if local:
+        working = Working(ctx, grid, keep=False)
     texture = None
     try:
-        levels, lists = pyramid(ctx, grid, sums)
-        owned += levels[1:] + lists
-        args = gl.buffer(reserve=16)
-        owned.append(args)
+        levels, lists = pyramid(ctx, grid, sums, working)
+        args = working.buffer("args", 16)
         tables = {}
 
         def scatter(lvl: int) -> moderngl.Buffer:
@@ -135,8 +176,7 @@ def propagate_sums(ctx: Context, grid: Grid, sums: moderngl.Buffer) -> moderngl.
             ratio = 1 if lvl == 0 else 2
             rec_shape = shapes[lvl - 1] if lvl else shapes[0]
             kind = 2 if lvl == top else (0 if lvl == 0 else 1)
-            part = gl.buffer(reserve=PART_BYTES * int(np.prod(rec_shape)))
-            owned.append(part)
+            part = working.buffer(f"part {lvl}", PART_BYTES * int(np.prod(rec_shape)))
             part.clear()
             shader = ctx.compute("bake/solid_angle_scatter.comp", {"SA_KIND": kind, "SA_FIXED_SOURCES": int(lvl == 0)})
             if kind == 2:  # the top level: an offset table to every receiver, in chunks
@@ -174,8 +214,8 @@ def propagate_sums(ctx: Context, grid: Grid, sums: moderngl.Buffer) -> moderngl.
                 rows = top_offsets(shapes[lvl], ratio)
                 padded = np.zeros((len(rows), 4), dtype=np.int32)
                 padded[:, :3] = rows
-                buf = gl.buffer(padded.tobytes())
-                owned.append(buf)
+                buf = working.buffer("top offsets", padded.nbytes)
+                buf.write(padded.tobytes())
                 tables[lvl] = (buf, len(rows))
             return tables[lvl]
 
@@ -209,17 +249,12 @@ def propagate_sums(ctx: Context, grid: Grid, sums: moderngl.Buffer) -> moderngl.
             if final:
                 texture.bind_to_image(0, read=False, write=True)
             else:
-                result = [_field_texture(gl, rec_shape) for _ in range(5)]
-                owned.extend(result)
+                result = [working.field(f"field {lvl} {k}", rec_shape) for k in range(5)]
                 for unit, channel in enumerate(result):
                     channel.bind_to_image(unit, read=False, write=True)
                 compose["u_result"].value = list(range(5))
             compose.run(*_groups(rec_shape))
             gl.memory_barrier()
-            for done in [part, fine] + (coarse or []):
-                if done is not None:
-                    owned.remove(done)
-                    done.release()
             if not final:
                 coarse, coarse_shape = result, rec_shape
         return texture
@@ -228,5 +263,5 @@ def propagate_sums(ctx: Context, grid: Grid, sums: moderngl.Buffer) -> moderngl.
             texture.release()
         raise
     finally:
-        for b in owned:
-            b.release()
+        if local:
+            working.release()

@@ -51,10 +51,11 @@ MAX_TAPS = 250
 #: F and B per octant, and the direction's low and high words.
 PART_BYTES = 4 * (8 + 8 + 4 + 4)
 #: GPU bytes per cell at the stage's peak, the last composition: the seeds' fixed-point sums
-#: (12 x u32), levels 1 and 0's sums (both on the volume's grid), the volume texture, and the
-#: rest of the pyramid, its source lists and the coarse result (3 vec4, 1 u32 and 5 vec4 per
-#: coarse cell, at most 1/7 of the volume's cells in all).
-DEVICE_BYTES_PER_CELL = 4 * 12 + 2 * PART_BYTES + 16 + 4 + (16 * 3 + 4 + 16 * 5) // 7
+#: (12 x u32), levels 1 and 0's sums (both on the volume's grid), the volume texture, level 0's
+#: source list, and the rest of the pyramid, its source lists, the coarser levels' sums and
+#: their composed results (3 vec4, 1 u32, a level's sums and 5 vec4 per coarse cell, at most
+#: 1/7 of the volume's cells in all; the stage keeps every level's until the bake ends).
+DEVICE_BYTES_PER_CELL = 4 * 12 + 2 * PART_BYTES + 16 + 4 + (16 * 3 + 4 + PART_BYTES + 16 * 5) // 7
 #: Receiver offsets one scatter invocation of the top level runs over (the dispatch's z axis
 #: splits the list). Below the top, a source runs over the ball of receivers within FAR of its
 #: centroid, its radius widened by SPAN_MARGIN receiver cells so float rounding drops none

@@ -3,6 +3,7 @@ and the properties the method rests on."""
 
 from __future__ import annotations
 
+import moderngl
 import numpy as np
 import pytest
 import trimesh
@@ -12,6 +13,7 @@ from aogpu.bake import check_device
 from aogpu.errors import GridError
 from aogpu.mesh import load_mesh
 from aogpu.options import BakeOptions
+from aogpu import propagate as stage
 from aogpu.propagate import area_sums
 from aogpu.reference import propagate as ref
 from aogpu.solid_angle import (ACC_SCALE, FAR, FIXED_SCALE, MAX_TAPS, OCTANT_SR, PART_BYTES, band_weight, level_shapes,
@@ -170,3 +172,44 @@ def test_solid_angle_memory_is_checked_before_baking(ctx):
     solid = BakeOptions(resolution=n, bounds=bounds.tolist(), memory_budget="1T", propagation="solid-angle")
     with pytest.raises(GridError, match="storage buffer"):
         check_device(solid, solid.grid(m), ctx)
+
+
+def test_kept_working_memory_never_carries_one_bake_into_the_next(ctx, shared_meshes):
+    """The stage's buffers are the context's between bakes (aogpu.propagate.Working): each bake
+    must equal a fresh context's, bit for bit, whatever the last one (another mesh, grid or
+    seeding) left in them."""
+    plant, teapot = shared_meshes / "plant2.obj", shared_meshes / "teapot.obj"
+    settings = [(plant, 24, {}), (teapot, 24, {"two_sided": True}), (plant, (20, 12, 17), {}),
+                (teapot, 24, {}), (plant, 24, {})]
+    reused = [aogpu.bake(m, r, context=ctx, propagation="solid-angle", **kw) for m, r, kw in settings]
+    for (m, r, kw), got in zip(settings, reused):
+        with aogpu.Context() as fresh:
+            want = aogpu.bake(m, r, context=fresh, propagation="solid-angle", **kw)
+        assert got.data.tobytes() == want.data.tobytes()
+
+
+def _solid_angle_roles(c) -> set:
+    return {role for role in c._scratch if role.startswith("solid-angle ")}
+
+
+def test_working_memory_is_kept_only_while_it_fits(shared_meshes, monkeypatch):
+    """Kept for the next bake of the same grid, so the second makes no new working buffers;
+    a grid whose working set exceeds KEEP_WORKING_BYTES keeps none and leaves nothing behind."""
+    spot = load_mesh(shared_meshes / "spot.obj")
+    with aogpu.Context() as c:
+        first = aogpu.bake(spot, 16, context=c, propagation="solid-angle")
+        kept = {role: resource for role, (_, resource) in c._scratch.items() if role.startswith("solid-angle ")}
+        assert {"solid-angle sums", "solid-angle part 0", "solid-angle part 1"} <= set(kept)
+        again = aogpu.bake(spot, 16, context=c, propagation="solid-angle")
+        assert again.data.tobytes() == first.data.tobytes()
+        assert all(c._scratch[role][1] is resource for role, resource in kept.items())
+    with aogpu.Context() as c:
+        monkeypatch.setattr(stage, "KEEP_WORKING_BYTES", 0)
+        made = []
+        real_buffer = c.gl.buffer
+        monkeypatch.setattr(c.gl, "buffer", lambda *a, **kw: made.append(real_buffer(*a, **kw)) or made[-1])
+        small = aogpu.bake(spot, 16, context=c, propagation="solid-angle")
+        assert small.data.tobytes() == first.data.tobytes()
+        assert not _solid_angle_roles(c)
+        uploads = {id(b) for _, upload in c._kept.values() for b in upload.buffers.values()}  # a mesh's, kept
+        assert made and all(isinstance(b.mglo, moderngl.InvalidObject) for b in made if id(b) not in uploads)

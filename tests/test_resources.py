@@ -125,7 +125,8 @@ def bake_many(ctx, n: int, warmup: int) -> dict:
 
 def kept_objects(ctx) -> set:
     """ids of the GL objects the context keeps between bakes: mesh uploads (Context.keep) and
-    the sweep's working textures (Context.scratch, one a role, replaced when the size changes)."""
+    the sweep's and the solid-angle stage's working memory (Context.scratch, one a role,
+    replaced when the size changes)."""
     kept = {id(b) for _, upload in ctx._kept.values() for b in upload.buffers.values()}
     return kept | {id(resource) for _, resource in ctx._scratch.values()}
 

@@ -108,10 +108,13 @@ void main()
         ivec3 cell = cellFromPlane(pix, k, axis);
         if (!triangleTouchesBox(vec3(cell) + 0.5, 0.5, a, b, c))
             continue;
-        vec3 poly[9];
-        vec3 next[9];
+        // Two polygons of up to 9 corners in one array, the one being clipped and its result,
+        // which swap halves after each plane instead of being copied back: llvmpipe keeps the
+        // array in scratch memory, and the copy made the clipper 2x slower.
+        vec3 poly[18];
         poly[0] = a; poly[1] = b; poly[2] = c;
         int count = 3;
+        int src = 0;
         for (int plane = 0; plane < 6; ++plane) {
             int ax = plane >> 1;
             float bound = float(cell[ax]) + float(plane & 1);
@@ -119,26 +122,30 @@ void main()
             // A plane all three corners are inside of leaves the polygon as it is.
             if (min((a[ax] - bound) * sgn, min((b[ax] - bound) * sgn, (c[ax] - bound) * sgn)) >= 0.0)
                 continue;
+            int dst = 9 - src;
             int n = 0;
+            // Each corner is read once: an edge's end is the next edge's start.
+            vec3 p = poly[src];
+            float dp = (p[ax] - bound) * sgn;
+            vec3 first = p;
             for (int i = 0; i < count; ++i) {
-                vec3 p = poly[i];
-                vec3 q = poly[i + 1 < count ? i + 1 : 0];
-                float dp = (p[ax] - bound) * sgn;
+                vec3 q = i + 1 < count ? poly[src + i + 1] : first;
                 float dq = (q[ax] - bound) * sgn;
                 if (dp >= 0.0 && n < 9)
-                    next[n++] = p;
+                    poly[dst + n++] = p;
                 if ((dp >= 0.0) != (dq >= 0.0) && n < 9)
-                    next[n++] = p + (dp / (dp - dq)) * (q - p);
+                    poly[dst + n++] = p + (dp / (dp - dq)) * (q - p);
+                p = q;
+                dp = dq;
             }
             count = n;
-            for (int i = 0; i < n; ++i)
-                poly[i] = next[i];
+            src = dst;
         }
         vec3 areaVec = vec3(0.0);
         float area = 0.0;
         vec3 moment = vec3(0.0);
         for (int i = 1; i + 1 < count; ++i)
-            addTriangle(poly[0], poly[i], poly[i + 1], areaVec, area, moment);
+            addTriangle(poly[src], poly[src + i], poly[src + i + 1], areaVec, area, moment);
         addToCell(cell, areaVec, area, moment);
     }
 }
