@@ -19,8 +19,8 @@ import numpy as np
 from .gl.context import Context
 from .gl.dispatch import cell_groups, groups_for, indirect_args
 from .grid import PROPAGATIONS, Grid  # noqa: F401  (PROPAGATIONS re-exported)
-from .solid_angle import (ACC_SCALE, DEVICE_BYTES_PER_CELL, FAR, FIXED_SCALE, NEAR, PART_BYTES, REG, SCATTER_CHUNK,
-                          SPAN_MARGIN, VEC4_PER_CELL, cell_faces, level_shapes, top_offsets)
+from .solid_angle import (ACC_SCALE, DEVICE_BYTES_PER_CELL, FAR, FIXED_SCALE, NEAR, PART_BYTES, REACH_BLOCK, REG,
+                          SCATTER_CHUNK, SPAN_MARGIN, VEC4_PER_CELL, cell_faces, level_shapes, top_offsets)
 from .voxelize import MeshUpload, pair_list
 
 #: The stage keeps its working memory on the context for the next bake of the same grid while
@@ -170,6 +170,13 @@ def propagate_sums(ctx: Context, grid: Grid, sums: moderngl.Buffer,
         levels, lists = pyramid(ctx, grid, sums, working)
         args = working.buffer("args", 16)
         tables = {}
+        # Where levels 0 and 1 reach, per block (bits 1 and 2), when neither is the top level
+        # (which reaches every receiver): the last composition skips their sums elsewhere.
+        reach_res = tuple(-(-n // REACH_BLOCK) for n in grid.resolution)
+        masked = top >= 2
+        reach = working.buffer("reach", 4 * int(np.prod(reach_res)))
+        reach.clear()
+        block = {"SA_REACH_BLOCK": REACH_BLOCK}
 
         def scatter(lvl: int) -> moderngl.Buffer:
             """Level ``lvl``'s sources scattered to its receivers: their fixed-point sums."""
@@ -178,7 +185,8 @@ def propagate_sums(ctx: Context, grid: Grid, sums: moderngl.Buffer,
             kind = 2 if lvl == top else (0 if lvl == 0 else 1)
             part = working.buffer(f"part {lvl}", PART_BYTES * int(np.prod(rec_shape)))
             part.clear()
-            shader = ctx.compute("bake/solid_angle_scatter.comp", {"SA_KIND": kind, "SA_FIXED_SOURCES": int(lvl == 0)})
+            shader = ctx.compute("bake/solid_angle_scatter.comp",
+                                 {"SA_KIND": kind, "SA_FIXED_SOURCES": int(lvl == 0), **block})
             if kind == 2:  # the top level: an offset table to every receiver, in chunks
                 offsets, n_offsets = offsets_for(lvl, ratio)
                 z_groups = -(-n_offsets // SCATTER_CHUNK)
@@ -189,6 +197,9 @@ def propagate_sums(ctx: Context, grid: Grid, sums: moderngl.Buffer,
                 span = ratio * FAR + SPAN_MARGIN
                 z_groups = int(np.floor(2 * span)) + 1
                 shader["u_span"].value = span
+                shader["u_reach_bit"].value = (1 << lvl) if masked and lvl <= 1 else 0
+                shader["u_reach_res"].value = reach_res
+                reach.bind_to_storage_buffer(5)
             indirect_args(ctx, lists[lvl], 3, args, z_groups)
             shader["u_src_res"].value = _res(shapes[lvl])
             shader["u_rec_res"].value = _res(rec_shape)
@@ -233,10 +244,14 @@ def propagate_sums(ctx: Context, grid: Grid, sums: moderngl.Buffer,
             part = scatter(lvl)
             fine = scatter(0) if lvl == 1 else None
             gl.memory_barrier()
+            use_reach = final and masked
             compose = ctx.compute("bake/solid_angle_compose.comp",
                                   {"SA_ACC": int(coarse is not None), "SA_LEVEL0": int(fine is not None),
-                                   "SA_ENCODE": int(final)})
+                                   "SA_ENCODE": int(final), "SA_REACH": int(use_reach), **block})
             compose["u_rec_res"].value = _res(rec_shape)
+            if use_reach:
+                compose["u_reach_res"].value = reach_res
+                reach.bind_to_storage_buffer(5)
             compose["u_inv_acc_scale"].value = 1.0 / ACC_SCALE
             part.bind_to_storage_buffer(0)
             if fine is not None:

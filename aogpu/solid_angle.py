@@ -62,6 +62,10 @@ DEVICE_BYTES_PER_CELL = 4 * 12 + 2 * PART_BYTES + 16 + 4 + (16 * 3 + 4 + PART_BY
 #: (those beyond FAR have weight 0: the result is the taps' sum).
 SCATTER_CHUNK = 64
 SPAN_MARGIN = 0.01
+#: Edge, in cells of the volume's grid, of the blocks in which the scatters of levels 0 and 1
+#: record where their sources can reach (``SA_REACH_BLOCK`` in the shaders), so the last
+#: composition reads no sums in blocks none can.
+REACH_BLOCK = 4
 
 
 def cell_faces(cell_size) -> np.ndarray:

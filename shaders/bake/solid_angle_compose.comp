@@ -9,6 +9,9 @@
 // and encode.
 #include "lib/conventions.glsl"
 #include "bake/solid_angle_part.glsl"
+#ifndef SA_REACH_BLOCK
+#define SA_REACH_BLOCK 4   // aogpu.solid_angle.REACH_BLOCK, which the stage always passes
+#endif
 
 #include "bake/cell_group.glsl"
 
@@ -24,6 +27,15 @@
 
 layout(std430, binding = 0) readonly buffer Parts { SolidAnglePart parts[]; };  // [receiver]
 layout(std430, binding = 4) readonly buffer Level0 { SolidAnglePart level0[]; };  // SA_LEVEL0
+// With SA_REACH, the blocks the scatters of this pass's levels reached (bit 1: the level's
+// sums in Parts, bit 0: level 0's), solid_angle_scatter.comp: elsewhere their sums are all 0,
+// so they are not read. Most of a volume lies beyond every source's reach at levels 0 and 1
+// (at 64^3, 76-82% of the shared meshes' cells are over 8 cells from any surface).
+#ifndef SA_REACH
+#define SA_REACH 0
+#endif
+layout(std430, binding = 5) readonly buffer Reach { uint reach[]; };
+uniform ivec3 u_reach_res;
 // The coarser result and this pass's: F0-3, F4-7, B0-3, B4-7, D, a 3D texture each. Texel
 // fetches, not storage buffers: llvmpipe's buffer loads made the upsampling 2.5x slower.
 uniform sampler3D u_coarse[5];
@@ -68,8 +80,8 @@ Field fromFixed(SolidAnglePart q)
         vec4(q.front[4], q.front[5], q.front[6], q.front[7]) * u_inv_acc_scale,
         vec4(q.back[0], q.back[1], q.back[2], q.back[3]) * u_inv_acc_scale,
         vec4(q.back[4], q.back[5], q.back[6], q.back[7]) * u_inv_acc_scale,
-        vec4(vec3(q.dirHigh[0], q.dirHigh[1], q.dirHigh[2])
-             + vec3(q.dirLow[0], q.dirLow[1], q.dirLow[2]) * (1.0 / 4294967296.0), 0.0));
+        vec4(directionSum(q.dirHigh[0], q.dirLow[0]), directionSum(q.dirHigh[1], q.dirLow[1]),
+             directionSum(q.dirHigh[2], q.dirLow[2]), 0.0));
 }
 
 // Per octant, a and c as fractions of the octant's solid angle, independent occluders.
@@ -90,7 +102,14 @@ void main()
     if (any(greaterThanEqual(r, u_rec_res)))
         return;
     int cell = (r.z * u_rec_res.y + r.y) * u_rec_res.x + r.x;
-    Field part = fromFixed(parts[cell]);
+    const Field none = Field(vec4(0.0), vec4(0.0), vec4(0.0), vec4(0.0), vec4(0.0));
+#if SA_REACH
+    ivec3 block = r / SA_REACH_BLOCK;
+    uint reached = reach[(block.z * u_reach_res.y + block.y) * u_reach_res.x + block.x];
+#else
+    uint reached = 3u;
+#endif
+    Field part = (reached & 2u) != 0u ? fromFixed(parts[cell]) : none;
 #if SA_ACC == 1
     // Cell-centred trilinear upsampling by 2, clamped at the edges (reference: upsample).
     Field coarse = Field(vec4(0.0), vec4(0.0), vec4(0.0), vec4(0.0), vec4(0.0));
@@ -105,7 +124,7 @@ void main()
     part = composed(part, coarse);
 #endif
 #if SA_LEVEL0
-    part = composed(fromFixed(level0[cell]), part);
+    part = composed((reached & 1u) != 0u ? fromFixed(level0[cell]) : none, part);
 #endif
 #if SA_ENCODE
     vec4 v0 = min(max(part.f0, part.b0), SA_OCTANT_SR);

@@ -3,12 +3,20 @@
 // F and B per octant (octant index: bit 0 x, 1 y, 2 z set where the direction toward the
 // source is positive) are fixed point with scale u_acc_scale (aogpu.solid_angle.ACC_SCALE,
 // chosen so no sum can overflow). D, the solid-angle-weighted direction, is a 64-bit
-// fixed-point sum with 32 fraction bits, low and high words apart: where the directions of
-// the sources nearly cancel, a small D's direction still matters, and 32-bit sums moved it
-// by up to 1e-4 in D_hat * W. Integer sums are the same in any order.
+// fixed-point sum with 32 fraction bits, high * 2^32 + dirLow with dirLow a signed word (so a
+// small addend of either sign touches the low word alone): where the directions of the
+// sources nearly cancel, a small D's direction still matters, and 32-bit sums moved it by up
+// to 1e-4 in D_hat * W. Integer sums are the same in any order.
 struct SolidAnglePart {
     uint front[8];
     uint back[8];
-    uint dirLow[4];   // xyz, unused w
+    int dirLow[4];    // xyz, unused w
     int dirHigh[4];
 };
+
+// D's axis from its two words: the 64-bit two's complement (high, low) of the sum, where a
+// negative signed low word has borrowed 2^32 from the high word.
+float directionSum(int high, int low)
+{
+    return float(low < 0 ? high - 1 : high) + float(uint(low)) * (1.0 / 4294967296.0);
+}

@@ -10,6 +10,9 @@
 // aogpu.reference.propagate.level_sum, which gathers the same (receiver, source) pairs.
 #include "lib/conventions.glsl"
 #include "bake/solid_angle_part.glsl"
+#ifndef SA_REACH_BLOCK
+#define SA_REACH_BLOCK 4   // aogpu.solid_angle.REACH_BLOCK, which the stage always passes
+#endif
 #include "bake/solid_angle_level.glsl"
 
 layout(local_size_x = 64) in;
@@ -26,6 +29,10 @@ layout(std430, binding = 4) readonly buffer Sums { uint sums[]; };   // [cell][1
 layout(std430, binding = 1) readonly buffer Offsets { ivec4 offsets[]; };
 layout(std430, binding = 2) buffer Parts { SolidAnglePart parts[]; };  // [receiver]
 layout(std430, binding = 3) readonly buffer Sources { uint n_sources; uint sources[]; };
+// Per block of SA_REACH_BLOCK^3 receivers, the bits of the levels whose sources may reach a
+// receiver there (the box around each source's ball, so a superset): the composition reads
+// no sums where none can be (solid_angle_compose.comp).
+layout(std430, binding = 5) buffer Reach { uint reach[]; };
 
 uniform ivec3 u_src_res;
 uniform ivec3 u_rec_res;
@@ -40,6 +47,8 @@ uniform float u_far;
 uniform float u_reg;
 uniform float u_acc_scale;
 uniform float u_inv_fixed_scale;
+uniform uint u_reach_bit;   // 0: this level's reach is not recorded
+uniform ivec3 u_reach_res;  // blocks along x, y, z
 #define SA_TIE 1e-3
 #define SA_OCTANT_SR 1.5707963267948966
 
@@ -65,8 +74,10 @@ int fixedPoint(float value)
     return int(floor(value * u_acc_scale + 0.5));  // round half up: the same on every driver
 }
 
-// value (any sign) into the 64-bit sum (high, low) with 32 fraction bits: exact, so the sum
-// does not depend on the order of the atomics. The carry out of the low word goes up.
+// value (any sign) into the 64-bit sum with 32 fraction bits: exact, so the sum does not
+// depend on the order of the atomics. The pair's (high, low) in two's complement is added as a
+// signed low word, (high + the low word's sign bit) * 2^32 + int(low), so a small value of
+// either sign costs one atomic; a signed overflow of the low word moves 2^32 into the high.
 void addDirection(int r, int axis, float value)
 {
     float magnitude = abs(value);
@@ -77,10 +88,13 @@ void addDirection(int r, int axis, float value)
         high = low == 0u ? -high : -high - 1;
         low = 0u - low;
     }
-    if (low != 0u) {
-        uint before = atomicAdd(parts[r].dirLow[axis], low);
-        if (before + low < before)
-            high += 1;
+    high += int(low >> 31u);
+    int signedLow = int(low);
+    if (signedLow != 0) {
+        uint before = uint(atomicAdd(parts[r].dirLow[axis], signedLow));
+        uint after = before + low;
+        if ((((before ^ after) & (low ^ after)) >> 31u) != 0u)
+            high += signedLow > 0 ? 1 : -1;
     }
     if (high != 0)
         atomicAdd(parts[r].dirHigh[axis], high);
@@ -166,6 +180,14 @@ void main()
     // rounding loses none), one z slice per invocation, rows of x spans. The ratio-1 level
     // leaves the source's own cell out, as its taps do (aogpu.solid_angle.taps).
     vec3 centre = float(u_ratio) * (vec3(j) + at) - 0.5;   // in receiver indices
+    if (u_reach_bit != 0u && gl_WorkGroupID.z == 0u) {
+        ivec3 b0 = max(ivec3(floor((centre - u_span) / float(SA_REACH_BLOCK))), ivec3(0));
+        ivec3 b1 = min(ivec3(floor((centre + u_span) / float(SA_REACH_BLOCK))), u_reach_res - 1);
+        for (int bz = b0.z; bz <= b1.z; ++bz)
+            for (int by = b0.y; by <= b1.y; ++by)
+                for (int bx = b0.x; bx <= b1.x; ++bx)
+                    atomicOr(reach[(bz * u_reach_res.y + by) * u_reach_res.x + bx], u_reach_bit);
+    }
     int z = int(ceil(centre.z - u_span)) + int(gl_WorkGroupID.z);
     float dz = float(z) - centre.z;
     float slab = u_span * u_span - dz * dz;
