@@ -89,6 +89,14 @@ def any_hit(intersector, origins: np.ndarray, directions: np.ndarray, chunk: int
     return out
 
 
+def under_model(mesh: Mesh, points: np.ndarray, normals: np.ndarray) -> np.ndarray:
+    """Which receivers (points (N, 3), unit normals (N, 3)) have the model straight above them:
+    the ray along the normal hits it; (N,) bool. For the ground receivers these are the
+    points under the model's footprint, which no camera above the ground sees where the
+    model rests on it."""
+    return any_hit(embree_intersector(mesh), np.asarray(points, np.float64), np.asarray(normals, np.float64))
+
+
 def orthonormal_frames(normals: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Two unit tangents (N, 3) each, completing unit ``normals`` (N, 3) to right-handed frames."""
     n = normals

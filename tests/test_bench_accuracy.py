@@ -10,7 +10,7 @@ import trimesh
 
 # embreex is in the test extra: a missing Embree is a broken install, so these fail rather than skip.
 
-from aogpu.bench.accuracy import PROTOTYPES, errors, goal_check, run_plate
+from aogpu.bench.accuracy import PROTOTYPES, errors, goal_check, ground_split, run_plate
 from aogpu.bench import plate
 from aogpu.bench.raycast import bake_raycast, fibonacci_sphere
 from aogpu.cli import main
@@ -34,8 +34,16 @@ def test_quick_bench_writes_table_csv_and_plot(tmp_path, monkeypatch, shared_mes
             assert 0.0 <= float(r[f"{c}_p95"]) <= 1.0
             assert abs(float(r[f"{c}_bias"])) <= float(r[f"{c}_rmse"]) + 1e-9
         assert float(r["time_ms"]) > 0.0
+        # The ground's two parts partition its receivers: their squared errors add up to its own.
+        share = float(r["ground_under_share"])
+        assert 0.0 < share < 0.5
+        under, open_ = float(r["ground_under_rmse"]), float(r["ground_open_rmse"])
+        assert share * under ** 2 + (1 - share) * open_ ** 2 == pytest.approx(float(r["ground_rmse"]) ** 2, rel=1e-4)
+        bias = share * float(r["ground_under_bias"]) + (1 - share) * float(r["ground_open_bias"])
+        assert bias == pytest.approx(float(r["ground_bias"]), abs=1e-5)
     assert (out / "accuracy.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
-    assert "| willmott-xself | 16 |" in (out / "accuracy.md").read_text()
+    report = (out / "accuracy.md").read_text()
+    assert "| willmott-xself | 16 |" in report and "### Ground receivers under the model and in the open" in report
     # A cached second run gives the same errors (ground truth is seeded and cached).
     rc = main(["bench", "accuracy", "--quick", "--no-progress", "--no-table", "--meshes", str(shared_meshes),
                "-o", str(out)])
@@ -141,3 +149,16 @@ def test_plate_phases_move_the_grid_and_report_the_range(monkeypatch, capsys):
     assert main(["bench", "accuracy", "--quick", "--plate-phases", "0"]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "--plate-phases must be at least 1" in err
+
+
+def test_ground_split_partitions_the_receivers():
+    est = np.array([0.5, 0.2, 0.9, 0.0])
+    truth = np.array([1.0, 0.2, 1.0, 0.1])
+    got = ground_split(est, truth, np.array([True, False, True, False]))
+    assert got["ground_under_share"] == 0.5
+    assert got["ground_under_rmse"] == pytest.approx(np.sqrt((0.25 + 0.01) / 2))
+    assert got["ground_under_bias"] == pytest.approx(-0.3)
+    assert got["ground_open_rmse"] == pytest.approx(np.sqrt(0.01 / 2))
+    assert got["ground_open_bias"] == pytest.approx(-0.05)
+    none = ground_split(est, truth, np.zeros(4, dtype=bool))
+    assert none["ground_under_share"] == 0.0 and np.isnan(none["ground_under_rmse"])

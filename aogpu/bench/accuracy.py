@@ -25,7 +25,7 @@ from .. import evaluate
 from ..atomic import atomic_path
 from ..bake import bake
 from ..errors import AogpuError, GridError, MeshError
-from ..groundtruth import MESH_UP, RECEIVER_CLASSES, GroundTruthSet, ground_truth
+from ..groundtruth import MESH_UP, RECEIVER_CLASSES, GroundTruthSet, ground_truth, under_model
 from ..mesh import Mesh, load_mesh
 from ..reference.bake import bake as reference_bake
 from ..volume import AOVolume
@@ -185,6 +185,22 @@ def errors(estimate: np.ndarray, truth: np.ndarray) -> dict[str, float]:
             "p95": float(np.percentile(np.abs(e), 95))}
 
 
+#: The ground receivers split by :func:`aogpu.groundtruth.under_model`: under the model's
+#: footprint (hidden from above where the model rests on the ground) or in the open.
+GROUND_PARTS = ("under", "open")
+
+
+def ground_split(estimate: np.ndarray, truth: np.ndarray, under: np.ndarray) -> dict[str, float]:
+    """The ground class's share under the model and each part's RMSE and bias (NaN for an
+    empty part), as ``ground_under_share`` and ``ground_{part}_{rmse,bias}``."""
+    e = np.asarray(estimate, np.float64) - np.asarray(truth, np.float64)
+    out = {"ground_under_share": float(np.mean(under))}
+    for part, sel in zip(GROUND_PARTS, (under, ~under)):
+        out[f"ground_{part}_rmse"] = float(np.sqrt(np.mean(e[sel] ** 2))) if sel.any() else math.nan
+        out[f"ground_{part}_bias"] = float(np.mean(e[sel])) if sel.any() else math.nan
+    return out
+
+
 @dataclass
 class Settings:
     resolutions: Sequence[int] = (16, 32, 64)
@@ -232,11 +248,14 @@ def run(mesh_paths: Sequence[Path], methods: Sequence[Method], settings: Setting
     bar = tqdm(total=len(meshes) + len(bakes), disable=not progress, unit="step", leave=False,
                desc="ground truth")
     truths: dict[str, GroundTruthSet] = {}
+    under: dict[str, np.ndarray] = {}
     for m in meshes:
         up = (ups or {}).get(m.name) or MESH_UP.get(m.name)
         if up is None:
             raise MeshError(f"{m.name}: no up axis known for its ground plane; give one with --up {m.name}=+y")
         truths[m.name] = ground_truth(m, up, settings.receivers, settings.rays, settings.seed)
+        ground = truths[m.name].classes["ground"]
+        under[m.name] = under_model(m, ground.points, ground.normals)
         bar.update(1)
     rows = []
     volumes: dict[tuple, tuple[AOVolume, float]] = {}
@@ -260,6 +279,8 @@ def run(mesh_paths: Sequence[Path], methods: Sequence[Method], settings: Setting
             est = modes[meth.evaluation](vol, gt.points, gt.normals, meth.offset)
             for k, v in errors(est, gt.ao).items():
                 row[f"{c}_{k}"] = v
+            if c == "ground":
+                row.update(ground_split(est, gt.ao, under[m.name]))
             rmses.append(row[f"{c}_rmse"])
         row["mean_rmse"] = float(np.mean(rmses))
         rows.append(row)
@@ -280,7 +301,8 @@ def _device(family: str, ctx) -> str:
 
 # -- reports --------------------------------------------------------------------------------
 COLUMNS = ["mesh", "resolution", "method", "family", "time_ms"] + [
-    f"{c}_{k}" for c in RECEIVER_CLASSES for k in ("rmse", "bias", "p95")] + ["mean_rmse", "device"]
+    f"{c}_{k}" for c in RECEIVER_CLASSES for k in ("rmse", "bias", "p95")] + ["mean_rmse", "device"] + [
+    "ground_under_share"] + [f"ground_{p}_{k}" for p in GROUND_PARTS for k in ("rmse", "bias")]
 
 
 def to_csv(rows: list[dict]) -> str:
@@ -346,6 +368,15 @@ def to_markdown(rows: list[dict], info: dict, default: str = DEFAULT_METHOD) -> 
             extra = f"{st['baseline_rmse']:.4f} | {st['speedup']:.0f}x" if st else "– | –"
             lines.append(f"| {g['mesh']} | {g['rmse']:.4f} | {g['baseline_rmse']:.4f} | {g['speedup']:.0f}x | "
                          f"{extra} | {g['rmse_64']:.4f} |")
+    lines += ["", "### Ground receivers under the model and in the open", "",
+              "`under`: a ray straight up from the receiver hits the model (where the model rests on "
+              "the ground, no camera above it sees these points); `open`: the rest.", "",
+              "| mesh | res | method | share under | under RMSE / bias | open RMSE / bias | ground RMSE |",
+              "|---|---:|---|---:|---|---|---:|"]
+    for r in rows:
+        parts = " | ".join(f"{r[f'ground_{p}_rmse']:.4f} / {r[f'ground_{p}_bias']:+.4f}" for p in GROUND_PARTS)
+        lines.append(f"| {r['mesh']} | {r['resolution']} | {r['method']} | {r['ground_under_share']:.3f} | "
+                     f"{parts} | {r['ground_rmse']:.4f} |")
     lines += ["", "### All results", "",
               "| mesh | res | method | ms | " + " | ".join(f"{c} RMSE / bias / p95" for c in RECEIVER_CLASSES)
               + " | mean RMSE |", "|---|---:|---|---:|" + "---|" * len(RECEIVER_CLASSES) + "---:|"]
