@@ -30,7 +30,7 @@ layout(std430, binding = 4) readonly buffer Level0 { SolidAnglePart level0[]; };
 // With SA_REACH, the blocks the scatters of this pass's levels reached (bit 1: the level's
 // sums in Parts, bit 0: level 0's), solid_angle_scatter.comp: elsewhere their sums are all 0,
 // so they are not read. Most of a volume lies beyond every source's reach at levels 0 and 1
-// (at 64^3, 76-82% of the shared meshes' cells are over 8 cells from any surface).
+// (at 64^3, 75-82% of the shared meshes' cells are over 8 cells from any surface).
 #ifndef SA_REACH
 #define SA_REACH 0
 #endif
