@@ -63,10 +63,15 @@ def unpack_cells(packed: np.ndarray, grid: Grid) -> np.ndarray:
 
 def is_closed(mesh: Mesh) -> bool:
     """True when every edge is shared by exactly two faces that traverse it in opposite
-    directions: a watertight, consistently wound mesh, whose inside is well defined."""
+    directions: a watertight, consistently wound mesh, whose inside is well defined. Corners
+    at the same position count as one vertex, so a surface whose vertices are split where it
+    has two texture coordinates or normals (as trimesh loads such OBJ files) is as closed as
+    the same surface with its vertices shared."""
     f = np.asarray(mesh.faces, dtype=np.int64)
     if len(f) == 0:
         return False
+    _, welded = np.unique(np.asarray(mesh.vertices), axis=0, return_inverse=True)
+    f = welded.reshape(-1)[f]
     directed = np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]])
     n = int(f.max()) + 1
     keys = directed[:, 0] * n + directed[:, 1]

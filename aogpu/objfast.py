@@ -2,11 +2,15 @@
 
 Importing trimesh costs about 0.15 s and its OBJ parser about 0.3 s on the 69k-face bunny;
 this reader takes about 30 ms. It accepts only files whose every line is ``v X Y Z``,
-``f I J K`` (three positive 1-based indices, no ``/``), a ``#`` comment or empty, and returns
-exactly what ``trimesh.load(path, process=False)`` gives for them (same float parser, same
-dropping of vertices no face uses; a test compares the two). Anything else -- normals,
-texture coordinates, quads, groups, materials, negative indices -- returns ``None`` and the
-caller falls back to trimesh.
+``vt ...`` or ``vn ...`` (numbers only), ``f A B C`` (three corners, each a positive 1-based
+index, or all of the file's corners ``v/vt``, all ``v//vn`` or all ``v/vt/vn``), a ``#``
+comment or empty. For files without texture coordinates and normals it returns exactly what
+``trimesh.load(path, process=False)`` gives (same float parser, same dropping of vertices no
+face uses; a test compares the two). With them it returns the same triangles in the same
+order, with the file's own vertices: trimesh splits a vertex wherever it has two texture
+coordinates or normals, which the bake, having no use for either, does not need. Anything
+else -- quads, groups, materials, negative indices -- returns ``None`` and the caller falls
+back to trimesh.
 """
 
 from __future__ import annotations
@@ -22,9 +26,10 @@ _NEWLINE, _SPACE = 10, 32
 def read_plain_obj(data: bytes) -> Optional[tuple[np.ndarray, np.ndarray]]:
     """``(vertices (V, 3) float64, faces (F, 3) int64)`` of a plain OBJ, else ``None``.
 
-    Plain here also means laid out as such files are written: every ``v`` line, then every
-    ``f`` line, values separated by single spaces; comments and empty lines only before,
-    between and after the two blocks.
+    Plain here also means laid out as such files are written: one block of ``v``, ``vt`` and
+    ``vn`` lines (the ``v`` lines together), then every ``f`` line, values separated by single
+    spaces; comments and empty lines only before, between and after the two blocks. Texture
+    coordinates and normals are checked (numbers only, indices in range) and not kept.
     Every check is a byte-string scan or one numpy pass; nothing loops over lines in Python.
     """
     if b"\r" in data:
@@ -37,33 +42,51 @@ def read_plain_obj(data: bytes) -> Optional[tuple[np.ndarray, np.ndarray]]:
         return None
     text = b"\n" + data.strip() + b"\n"
     n_v, n_f = text.count(b"\nv "), text.count(b"\nf ")
+    n_vt, n_vn = text.count(b"\nvt "), text.count(b"\nvn ")
     if n_v < 3 or n_f == 0:
         return None
-    first_v, first_f = text.find(b"\nv "), text.find(b"\nf ")  # the newline before each
-    end_v = text.find(b"\n", text.rfind(b"\nv ") + 1)  # the newline after the last v line
-    end_f = text.find(b"\n", text.rfind(b"\nf ") + 1)
-    if first_f < end_v:
+    first_f = text.find(b"\nf ")  # the newline before the first f line
+    end_f = text.find(b"\n", text.rfind(b"\nf ") + 1)  # the newline after the last
+    # The vertex data: one block of v, vt and vn lines (the v lines together) before the faces.
+    starts = [text.find(key) for key, n in ((b"\nv ", n_v), (b"\nvt ", n_vt), (b"\nvn ", n_vn)) if n]
+    ends = [text.find(b"\n", text.rfind(key) + 1) for key, n in ((b"\nv ", n_v), (b"\nvt ", n_vt), (b"\nvn ", n_vn)) if n]
+    first_data, end_data = min(starts), max(ends)
+    if first_f < end_data:
         return None
+    if text[first_data:end_data + 1].count(b"\n") - 1 != n_v + n_vt + n_vn:
+        return None
+    first_v, end_v = starts[0], ends[0]
     v_chunk, f_chunk = text[first_v:end_v + 1], text[first_f:end_f + 1]
     # Only v lines in the v chunk, only f lines in the f chunk, only comments or empty lines
-    # before and between them.
+    # before, between and after the blocks.
     if v_chunk.count(b"\n") - 1 != n_v or f_chunk.count(b"\n") - 1 != n_f:
         return None
-    if not (_comments(text[:first_v + 1]) and _comments(text[end_v:first_f + 1]) and _comments(text[end_f:])):
+    if not (_comments(text[:first_data + 1]) and _comments(text[end_data:first_f + 1]) and _comments(text[end_f:])):
         return None
-    # Only the bytes of decimal numbers (and the keyword) appear in the data lines.
-    if v_chunk.translate(None, b"0123456789.-+eE v\n") or f_chunk.translate(None, b"0123456789 f\n"):
+    # Only the bytes of decimal numbers (and the keywords) appear in the data lines.
+    data_lines = text[first_data:end_data + 1].replace(b"\nvt ", b"\n").replace(b"\nvn ", b"\n")
+    if data_lines.replace(b"\nv ", b"\n").translate(None, b"0123456789.-+eE \n"):
         return None
-    if not (_three_per_line(v_chunk, n_v) and _three_per_line(f_chunk, n_f)):
+    if f_chunk.translate(None, b"0123456789/ f\n"):
+        return None
+    kinds = _corner_form(f_chunk, n_f)
+    if kinds is None:
+        return None
+    per_corner = [{"v": n_v, "vt": n_vt, "vn": n_vn}[kind] for kind in kinds]
+    f_chunk = f_chunk.replace(b"//", b" ").replace(b"/", b" ")
+    if not (_values_per_line(v_chunk, n_v, 3) and _values_per_line(f_chunk, n_f, 3 * len(per_corner))):
         return None
     vertices = _fromstring(v_chunk.translate(None, b"v"), np.float64)
-    faces = _fromstring(f_chunk.translate(None, b"f"), np.int64)
-    if vertices.size != 3 * n_v or faces.size != 3 * n_f:
+    corners = _fromstring(f_chunk.translate(None, b"f"), np.int64)
+    if vertices.size != 3 * n_v or corners.size != 3 * len(per_corner) * n_f:
         return None
-    if faces.min() < 1 or faces.max() > n_v:
-        return None  # trimesh decides what such a file means
+    corners = corners.reshape(n_f, 3, len(per_corner))
+    # Each index in range of its kind's lines (trimesh decides what other files mean).
+    for column, count in enumerate(per_corner):
+        if corners[..., column].min() < 1 or corners[..., column].max() > count:
+            return None
     vertices = vertices.reshape(n_v, 3)
-    faces = faces.reshape(n_f, 3) - 1
+    faces = np.ascontiguousarray(corners[..., 0]) - 1
     # As trimesh: keep only the vertices some face uses, in file order.
     used = np.zeros(n_v, dtype=bool)
     used[faces.ravel()] = True
@@ -72,6 +95,23 @@ def read_plain_obj(data: bytes) -> Optional[tuple[np.ndarray, np.ndarray]]:
         faces = np.take(remap, faces)
         vertices = vertices[used]
     return vertices, faces
+
+
+def _corner_form(f_chunk: bytes, n_faces: int) -> Optional[list[str]]:
+    """The kinds of index every face corner holds, in order (``v``, ``v/vt``, ``v//vn`` or
+    ``v/vt/vn``), or None where the corners do not all share one form. Counted, not split:
+    every corner has the form's slashes exactly when the file's slash counts are these."""
+    slashes, doubles = f_chunk.count(b"/"), f_chunk.count(b"//")
+    corners = 3 * n_faces
+    if slashes == 0:
+        return ["v"]
+    if slashes == corners and doubles == 0:
+        return ["v", "vt"]
+    if slashes == 2 * corners and doubles == corners:
+        return ["v", "vn"]
+    if slashes == 2 * corners and doubles == 0:
+        return ["v", "vt", "vn"]
+    return None
 
 
 def _fromstring(text: bytes, dtype) -> np.ndarray:
@@ -93,15 +133,15 @@ def _comments(lines: bytes) -> bool:
     return all(not line or line.startswith(b"#") for line in lines[1:-1].split(b"\n"))
 
 
-def _three_per_line(chunk: bytes, n_lines: int) -> bool:
+def _values_per_line(chunk: bytes, n_lines: int, values: int) -> bool:
     """Whether each of the ``n_lines`` lines of ``chunk`` (each after a newline) is a keyword
-    and three values, separated by single spaces."""
+    and ``values`` values, separated by single spaces."""
     if b"  " in chunk or b" \n" in chunk or b"\n " in chunk or b"\t" in chunk:
         return False
     c = np.frombuffer(chunk, dtype=np.uint8)
     spaces = np.flatnonzero(c == _SPACE)
-    if len(spaces) != 3 * n_lines:
+    if len(spaces) != values * n_lines:
         return False
     newlines = np.flatnonzero(c == _NEWLINE)  # n_lines + 1: before each line and at the end
-    per_line = spaces.reshape(n_lines, 3)
-    return bool(np.all(per_line[:, 0] > newlines[:-1]) and np.all(per_line[:, 2] < newlines[1:]))
+    per_line = spaces.reshape(n_lines, values)
+    return bool(np.all(per_line[:, 0] > newlines[:-1]) and np.all(per_line[:, -1] < newlines[1:]))

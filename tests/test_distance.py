@@ -77,6 +77,21 @@ def test_is_closed():
     assert not ds.is_closed(load_mesh((m.vertices, flipped)))
 
 
+def test_a_surface_split_at_seams_is_still_closed():
+    """Vertices duplicated at the same position (an OBJ's texture seams, as trimesh loads
+    them) do not open a surface; the same split with the copy moved does."""
+    m = icosphere()
+    faces = m.faces.copy()
+    corner = int(faces[0, 0])
+    vertices = np.vstack([m.vertices, m.vertices[corner]])
+    users = np.flatnonzero((faces == corner).any(axis=1))[:2]  # two of its faces take the copy
+    faces[users] = np.where(faces[users] == corner, len(vertices) - 1, faces[users])
+    assert ds.is_closed(load_mesh((vertices, faces)))
+    moved = vertices.copy()
+    moved[-1] += 1e-3
+    assert not ds.is_closed(load_mesh((moved, faces)))
+
+
 def test_point_triangle_distance_against_dense_sampling(rng):
     tri = rng.normal(size=(1, 3, 3))
     u, v = np.meshgrid(np.linspace(0, 1, 301), np.linspace(0, 1, 301))

@@ -24,17 +24,19 @@ from aogpu.mesh import DEGENERATE_AREA_FRACTION, _validate, triangle_cross
 from aogpu.objfast import read_plain_obj
 from conftest import MESH_NAMES, mesh_path
 
-def _same(a: aogpu.AOVolume, b: aogpu.AOVolume, name: bool = True) -> None:
+def _same(a: aogpu.AOVolume, b: aogpu.AOVolume, name: bool = True, layout: bool = True) -> None:
     """Same data, bounds and settings (timings differ run to run). ``name=False``: a Trimesh
-    or arrays carry no file name, so ``settings["mesh"]`` differs and nothing else may."""
+    or arrays carry no file name, so ``settings["mesh"]`` differs and nothing else may.
+    ``layout=False``: the same triangles on other vertex arrays (trimesh splits a textured
+    OBJ's vertices at seams, the fast reader does not), so the arrays' digest differs too."""
     assert a.data.dtype == b.data.dtype and np.array_equal(a.data, b.data)
     assert np.array_equal(a.bounds, b.bounds)
-    drop = () if name else ("mesh",)
+    drop = (() if name else ("mesh",)) + (() if layout else ("mesh_sha256",))
     assert {k: v for k, v in a.settings.items() if k not in drop} == \
         {k: v for k, v in b.settings.items() if k not in drop}
 
 
-@pytest.mark.parametrize("name", ["teapot", "spot"])  # a plain OBJ (fast reader) and one trimesh reads
+@pytest.mark.parametrize("name", ["teapot", "spot"])  # a plain OBJ and one with texture coordinates
 def test_every_path_bakes_the_same_volume(ctx, tmp_path, name):
     path = mesh_path(name)
     by_path = aogpu.bake(path, 16, context=ctx)
@@ -48,7 +50,7 @@ def test_every_path_bakes_the_same_volume(ctx, tmp_path, name):
         _same(by_path, v)
     for v in by_trimesh + [by_arrays]:
         assert v.settings["mesh"] == "mesh" and by_path.settings["mesh"] == name
-        _same(by_path, v, name=False)
+        _same(by_path, v, name=False, layout=name != "spot")
 
 
 def test_kept_upload_matches_a_fresh_one_at_each_grid(ctx):
@@ -197,15 +199,30 @@ def test_fast_obj_reader_matches_trimesh_or_declines(name):
     path = mesh_path(name)
     fast = read_plain_obj(path.read_bytes())
     tm = trimesh.load(path, process=False)
-    if name in ("spot", "plant2"):  # texture coordinates / normals: trimesh's vertex splitting
+    if name == "plant2":  # materials: trimesh reads their colours
         assert fast is None
         return
     assert fast is not None
-    assert fast[0].dtype == tm.vertices.dtype and np.array_equal(fast[0], tm.vertices)
-    assert fast[1].dtype == tm.faces.dtype and np.array_equal(fast[1], tm.faces)
+    assert fast[0].dtype == tm.vertices.dtype and fast[1].dtype == tm.faces.dtype
     by_path, by_trimesh = aogpu.load_mesh(path), aogpu.load_mesh(tm)
-    assert by_path.albedo is None and by_trimesh.albedo is None  # a plain OBJ has no colours
+    assert by_path.albedo is None and by_trimesh.albedo is None  # no colours in these files
+    if name == "spot":  # texture coordinates: trimesh splits vertices at seams, the reader does not
+        assert len(fast[0]) < len(tm.vertices)
+        assert np.array_equal(fast[0][fast[1]], tm.vertices[tm.faces])  # the same triangles in order
+        return
+    assert np.array_equal(fast[0], tm.vertices) and np.array_equal(fast[1], tm.faces)
     assert by_path.digest == by_trimesh.digest
+
+
+def test_a_textured_obj_bakes_as_trimesh_loads_it(ctx):
+    """spot.obj has texture coordinates: the fast reader's unsplit vertices make the same
+    triangles, so both propagations' volumes are bit-identical to those of trimesh's mesh."""
+    path = mesh_path("spot")
+    tm = trimesh.load(path, process=False)
+    for propagation in ("sweep", "solid-angle"):
+        a = aogpu.bake(path, 16, propagation=propagation, context=ctx)
+        b = aogpu.bake(tm, 16, propagation=propagation, context=ctx)
+        assert np.array_equal(a.data, b.data) and np.array_equal(a.bounds, b.bounds)
 
 
 PLAIN = [
@@ -214,10 +231,35 @@ PLAIN = [
     b"v 1e-06 -2.5E+3 .5\r\nv 1.0 0 0\r\nv 0 1 0\r\nv 9 9 9\r\nf 4 2 3\r\nf 1 2 4\r\n",  # CRLF, exponents
     b"v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3",  # no final newline
 ]
+WITH_UV_OR_NORMALS = [
+    b"v 0 0 0\nv 1 0 0\nv 0 1 0\nvt 0 0\nf 1/1 2/1 3/1\n",
+    b"v 0 0 0\nv 1 0 0\nv 0 1 0\nvn 0 0 1\nf 1//1 2//1 3//1\n",
+    # vt and vn before the v lines; vertex 2 has two texture coordinates (a seam trimesh splits)
+    b"# x\nvt 0 0\nvt 1 0\nvn 0 0 1\nv 0 0 0\nv 1 0 0\nv 0 1 0\nv 1 1 0\n\nf 1/1/1 2/2/1 3/1/1\nf 2/1/1 4/1/1 3/2/1\n",
+    b"v 0 0 0\nv 1 0 0\nv 0 1 0\nv 9 9 9\nvt 0.5 1e-3\nvt 1 1 0\nf 4/2 2/1 3/1\n",  # unused vertex 1
+]
+
+
+@pytest.mark.parametrize("data", WITH_UV_OR_NORMALS)
+def test_fast_obj_reader_keeps_the_triangles_of_files_with_uvs_or_normals(tmp_path, data):
+    path = tmp_path / "m.obj"
+    path.write_bytes(data)
+    fast = read_plain_obj(data)
+    assert fast is not None
+    tm = trimesh.load(path, process=False)
+    assert np.array_equal(fast[0][fast[1]], tm.vertices[tm.faces])
+    assert len(fast[0]) <= len(tm.vertices) and fast[1].max() == len(fast[0]) - 1  # unused ones dropped
+
+
 NOT_PLAIN = [
     b"v 0 0 0\nv 1 0 0\nv 0 1 0\nv 1 1 0\nf 1 2 3 4\n",  # a quad
     b"v 0 0 0\nv 1 0 0\nv 0 1 0\nf -3 -2 -1\n",  # negative indices
-    b"v 0 0 0\nv 1 0 0\nv 0 1 0\nvt 0 0\nf 1/1 2/1 3/1\n",
+    b"v 0 0 0\nv 1 0 0\nv 0 1 0\nvt 0 0\nf 1/1 2 3\n",  # corners of mixed forms
+    b"v 0 0 0\nv 1 0 0\nv 0 1 0\nvt 0 0\nf 1/2 2/1 3/1\n",  # a texture index out of range
+    b"v 0 0 0\nv 1 0 0\nv 0 1 0\nvt 0 0\nf 1/ 2/ 3/\n",
+    b"v 0 0 0\nv 1 0 0\nv 0 1 0\nvt 0 0\nvn 0 0 1\nf 1/1/ 2/1/ 3/1/\n",
+    b"v 0 0 0\nvt 0 0\nv 1 0 0\nv 0 1 0\nf 1/1 2/1 3/1\n",  # v lines not together
+    b"v 0 0 0\nv 1 0 0\nv 0 1 0\nvn n a n\nf 1//1 2//1 3//1\n",
     b"o thing\nv 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n",
     b"v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\nv 0 0 1\nf 1 2 4\n",  # interleaved
     b"v 0 0 0 1\nv 1 0 0 1\nv 0 1 0 1\nf 1 2 3\n",  # w coordinate
@@ -249,9 +291,10 @@ def test_fast_obj_reader_declines_the_rest(data):
     assert read_plain_obj(data) is None
 
 
-def test_bake_of_a_plain_obj_does_not_import_trimesh(tmp_path):
+@pytest.mark.parametrize("name", ["teapot", "spot"])  # spot has texture coordinates
+def test_bake_of_a_plain_obj_does_not_import_trimesh(tmp_path, name):
     code = ("import sys; from aogpu.cli import main; "
-            f"rc = main(['bake', {str(mesh_path('teapot'))!r}, '-r', '8', '-o', {str(tmp_path / 't.npz')!r}]); "
+            f"rc = main(['bake', {str(mesh_path(name))!r}, '-r', '8', '-o', {str(tmp_path / 't.npz')!r}]); "
             "print(rc, 'trimesh' in sys.modules, 'PIL' in sys.modules, 'aogpu.viewer' in sys.modules)")
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert r.returncode == 0, r.stderr
