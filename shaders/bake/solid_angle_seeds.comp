@@ -9,8 +9,8 @@
 //     grid column) pairs are appended to a list;
 //   SA_SEED_PASS 1, one invocation per listed pair: per touched cell of the column the
 //     triangle is clipped to the cell (Sutherland-Hodgman, six faces).
-// Split so the clipper's arrays, which llvmpipe keeps in scratch memory, and a SIMD group's
-// slowest lane are paid only by the triangles that need them.
+// Split so the clipper, and a SIMD group's slowest lane, are paid only by the triangles that
+// need them.
 #include "bake/voxelize_common.glsl"
 
 layout(local_size_x = 64) in;
@@ -69,6 +69,60 @@ void addToCell(ivec3 cell, vec3 areaVec, float area, vec3 moment)
     addFixed(base, 3, area);
 }
 
+// The clipper's polygon: up to 9 corners (a triangle cut by a cell's 6 faces) in named
+// registers, not an array. llvmpipe keeps an array that each lane indexes in scratch memory,
+// one access per lane, where the clipper spent most of its time; here each corner is written
+// by a select on its slot, the same values in vector registers.
+struct Polygon {
+    vec3 v0, v1, v2, v3, v4, v5, v6, v7, v8;
+    int count;
+};
+
+// Corner x appended to o where ok (at most 9 corners, as the array clipper's bound).
+void append(inout Polygon o, vec3 x, bool ok)
+{
+    ok = ok && o.count < 9;
+    o.v0 = ok && o.count == 0 ? x : o.v0;
+    o.v1 = ok && o.count == 1 ? x : o.v1;
+    o.v2 = ok && o.count == 2 ? x : o.v2;
+    o.v3 = ok && o.count == 3 ? x : o.v3;
+    o.v4 = ok && o.count == 4 ? x : o.v4;
+    o.v5 = ok && o.count == 5 ? x : o.v5;
+    o.v6 = ok && o.count == 6 ? x : o.v6;
+    o.v7 = ok && o.count == 7 ? x : o.v7;
+    o.v8 = ok && o.count == 8 ? x : o.v8;
+    o.count += ok ? 1 : 0;
+}
+
+// Sutherland-Hodgman's step for the edge from corner i (p) to the next (q; the first after
+// the last): p if it is inside, and the crossing if the edge crosses the plane.
+void clipEdge(inout Polygon o, Polygon s, int i, vec3 p, vec3 next, int ax, float bound, float sgn)
+{
+    bool corner = i < s.count;
+    vec3 q = i + 1 < s.count ? next : s.v0;
+    float dp = (p[ax] - bound) * sgn;
+    float dq = (q[ax] - bound) * sgn;
+    append(o, p, corner && dp >= 0.0);
+    append(o, p + (dp / (dp - dq)) * (q - p), corner && (dp >= 0.0) != (dq >= 0.0));
+}
+
+// s clipped to the side of the plane (axis ax, at bound) where (x[ax] - bound) * sgn >= 0.
+Polygon clipped(Polygon s, int ax, float bound, float sgn)
+{
+    Polygon o = Polygon(vec3(0.0), vec3(0.0), vec3(0.0), vec3(0.0), vec3(0.0), vec3(0.0), vec3(0.0), vec3(0.0),
+                        vec3(0.0), 0);
+    clipEdge(o, s, 0, s.v0, s.v1, ax, bound, sgn);
+    clipEdge(o, s, 1, s.v1, s.v2, ax, bound, sgn);
+    clipEdge(o, s, 2, s.v2, s.v3, ax, bound, sgn);
+    clipEdge(o, s, 3, s.v3, s.v4, ax, bound, sgn);
+    clipEdge(o, s, 4, s.v4, s.v5, ax, bound, sgn);
+    clipEdge(o, s, 5, s.v5, s.v6, ax, bound, sgn);
+    clipEdge(o, s, 6, s.v6, s.v7, ax, bound, sgn);
+    clipEdge(o, s, 7, s.v7, s.v8, ax, bound, sgn);
+    clipEdge(o, s, 8, s.v8, s.v0, ax, bound, sgn);
+    return o;
+}
+
 #if SA_SEED_PASS == 0
 void main()
 {
@@ -108,13 +162,7 @@ void main()
         ivec3 cell = cellFromPlane(pix, k, axis);
         if (!triangleTouchesBox(vec3(cell) + 0.5, 0.5, a, b, c))
             continue;
-        // Two polygons of up to 9 corners in one array, the one being clipped and its result,
-        // which swap halves after each plane instead of being copied back: llvmpipe keeps the
-        // array in scratch memory, and the copy made the clipper 2x slower.
-        vec3 poly[18];
-        poly[0] = a; poly[1] = b; poly[2] = c;
-        int count = 3;
-        int src = 0;
+        Polygon poly = Polygon(a, b, c, vec3(0.0), vec3(0.0), vec3(0.0), vec3(0.0), vec3(0.0), vec3(0.0), 3);
         for (int plane = 0; plane < 6; ++plane) {
             int ax = plane >> 1;
             float bound = float(cell[ax]) + float(plane & 1);
@@ -122,30 +170,19 @@ void main()
             // A plane all three corners are inside of leaves the polygon as it is.
             if (min((a[ax] - bound) * sgn, min((b[ax] - bound) * sgn, (c[ax] - bound) * sgn)) >= 0.0)
                 continue;
-            int dst = 9 - src;
-            int n = 0;
-            // Each corner is read once: an edge's end is the next edge's start.
-            vec3 p = poly[src];
-            float dp = (p[ax] - bound) * sgn;
-            vec3 first = p;
-            for (int i = 0; i < count; ++i) {
-                vec3 q = i + 1 < count ? poly[src + i + 1] : first;
-                float dq = (q[ax] - bound) * sgn;
-                if (dp >= 0.0 && n < 9)
-                    poly[dst + n++] = p;
-                if ((dp >= 0.0) != (dq >= 0.0) && n < 9)
-                    poly[dst + n++] = p + (dp / (dp - dq)) * (q - p);
-                p = q;
-                dp = dq;
-            }
-            count = n;
-            src = dst;
+            poly = clipped(poly, ax, bound, sgn);
         }
         vec3 areaVec = vec3(0.0);
         float area = 0.0;
         vec3 moment = vec3(0.0);
-        for (int i = 1; i + 1 < count; ++i)
-            addTriangle(poly[src], poly[src + i], poly[src + i + 1], areaVec, area, moment);
+        // The fan from corner 0, as many triangles as the polygon has corners less 2.
+        if (2 < poly.count) addTriangle(poly.v0, poly.v1, poly.v2, areaVec, area, moment);
+        if (3 < poly.count) addTriangle(poly.v0, poly.v2, poly.v3, areaVec, area, moment);
+        if (4 < poly.count) addTriangle(poly.v0, poly.v3, poly.v4, areaVec, area, moment);
+        if (5 < poly.count) addTriangle(poly.v0, poly.v4, poly.v5, areaVec, area, moment);
+        if (6 < poly.count) addTriangle(poly.v0, poly.v5, poly.v6, areaVec, area, moment);
+        if (7 < poly.count) addTriangle(poly.v0, poly.v6, poly.v7, areaVec, area, moment);
+        if (8 < poly.count) addTriangle(poly.v0, poly.v7, poly.v8, areaVec, area, moment);
         addToCell(cell, areaVec, area, moment);
     }
 }
