@@ -128,11 +128,14 @@ def pyramid(ctx: Context, grid: Grid, sums: moderngl.Buffer,
         listed = working.buffer(f"list {i}", 4 * (1 + cells))
         lists.append(listed)
         listed.write(np.zeros(1, dtype=np.uint32).tobytes())  # the count; cells follow
+        if i == 0 and len(shapes) > 1:
+            continue  # level 1's pass lists level 0's cells as it reads them
         if i:  # every cell is written
             levels.append(working.buffer(f"level {i}", 16 * VEC4_PER_CELL * cells))
         levels[i].bind_to_storage_buffer(2)          # unwritten at level 0
         levels[max(i - 1, 0)].bind_to_storage_buffer(0)  # read from level 2 on
         sums.bind_to_storage_buffer(1)               # read at levels 0 and 1
+        lists[0].bind_to_storage_buffer(4)           # appended to at level 1
         shader["u_mode"].value = min(i, 2)
         shader["u_fine_res"].value = _res(shapes[i - 1] if i else shape)
         shader["u_coarse_res"].value = _res(shape)

@@ -2,7 +2,8 @@
 // Solid-angle propagation: the pyramid. Each cell of a level that holds surface (A > 0) is
 // appended to the level's list of sources, for the scatter (solid_angle_scatter.comp); the
 // list's order depends on scheduling, the sums the scatter makes of it do not (integer
-// atomics). u_mode 0: level 0, which stays in its fixed-point sums, only listed. Else the
+// atomics). u_mode 0: level 0, which stays in its fixed-point sums, only listed (level 1's
+// pass lists it where there is a level 1). Else the
 // next level from the one below (2x2x2 children; missing children count as 0), from the
 // fixed-point sums (u_mode 1) or a float level (u_mode 2). Areas are in units of the level's
 // cell face (children / 4), moments about the coarse low corner in coarse cells. Mirrors
@@ -15,6 +16,9 @@ layout(std430, binding = 0) readonly buffer Fine { vec4 fine[]; };
 layout(std430, binding = 1) readonly buffer Sums { uint sums[]; };
 layout(std430, binding = 2) writeonly buffer Coarse { vec4 coarse[]; };
 layout(std430, binding = 3) buffer Sources { uint n_sources; uint sources[]; };
+// u_mode 1 also lists level 0's non-empty cells, the children it reads anyway, so level 0
+// needs no pass of its own (u_mode 0 remains for a one-level pyramid).
+layout(std430, binding = 4) buffer Sources0 { uint n_sources0; uint sources0[]; };
 
 uniform ivec3 u_fine_res;    // (nx, ny, nz)
 uniform ivec3 u_coarse_res;
@@ -46,6 +50,8 @@ void main()
         int idx = (f.z * u_fine_res.y + f.y) * u_fine_res.x + f.x;
         LevelCell child = u_mode == 1 ? SA_FIXED_CELL(sums, idx, u_inv_fixed_scale)
                                       : LevelCell(fine[3 * idx], fine[3 * idx + 1], fine[3 * idx + 2]);
+        if (u_mode == 1 && child.p.w > 0.0)
+            sources0[atomicAdd(n_sources0, 1u)] = uint(idx);
         p += child.p * 0.25;
         n += child.n * 0.25;
         m.xyz += (child.m.xyz + child.p.w * vec3(shift)) * 0.125;
