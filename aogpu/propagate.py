@@ -45,7 +45,7 @@ class Working:
         return self._get(role, ("buffer", int(nbytes)), lambda: self.ctx.gl.buffer(reserve=int(nbytes)))
 
     def field(self, role: str, shape_zyx: tuple) -> moderngl.Texture3D:
-        """One channel group (4 floats) of a level's composed result, read back by texel fetches."""
+        """One channel group (4 floats) of a level's composed result (:func:`_field_texture`)."""
         return self._get(role, ("field", _res(shape_zyx)), lambda: _field_texture(self.ctx.gl, shape_zyx))
 
     def _get(self, role: str, key, make):
@@ -63,9 +63,11 @@ class Working:
 
 
 def _field_texture(gl: moderngl.Context, shape_zyx: tuple) -> moderngl.Texture3D:
-    """One channel group (4 floats) of a level's composed result, read back by texel fetches."""
+    """One channel group (4 floats) of a level's composed result, which the next level's
+    composition samples: trilinear, clamped at the edges (the reference's upsampling)."""
     tex = gl.texture3d(_res(shape_zyx), 4, dtype="f4")
-    tex.filter = (moderngl.NEAREST, moderngl.NEAREST)  # complete without mipmaps
+    tex.filter = (moderngl.LINEAR, moderngl.LINEAR)  # no mipmaps: complete as it is
+    tex.repeat_x = tex.repeat_y = tex.repeat_z = False
     return tex
 
 
