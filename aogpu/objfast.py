@@ -42,51 +42,67 @@ def read_plain_obj(data: bytes) -> Optional[tuple[np.ndarray, np.ndarray]]:
         return None
     text = b"\n" + data.strip() + b"\n"
     n_v, n_f = text.count(b"\nv "), text.count(b"\nf ")
-    n_vt, n_vn = text.count(b"\nvt "), text.count(b"\nvn ")
     if n_v < 3 or n_f == 0:
         return None
-    first_f = text.find(b"\nf ")  # the newline before the first f line
-    end_f = text.find(b"\n", text.rfind(b"\nf ") + 1)  # the newline after the last
+    first_v, first_f = text.find(b"\nv "), text.find(b"\nf ")  # the newline before each
+    # Texture coordinates and normals before the faces (anywhere else the layout checks below
+    # refuse the file), counted only where there are any: a plain file pays one scan of its
+    # vertex lines for them.
+    n_vt = n_vn = 0
+    if text.count(b"\nv", 0, first_f) != n_v:
+        n_vt, n_vn = text.count(b"\nvt ", 0, first_f), text.count(b"\nvn ", 0, first_f)
+    end_v = text.find(b"\n", text.rfind(b"\nv ") + 1)  # the newline after the last v line
+    end_f = text.find(b"\n", text.rfind(b"\nf ") + 1)
     # The vertex data: one block of v, vt and vn lines (the v lines together) before the faces.
-    starts = [text.find(key) for key, n in ((b"\nv ", n_v), (b"\nvt ", n_vt), (b"\nvn ", n_vn)) if n]
-    ends = [text.find(b"\n", text.rfind(key) + 1) for key, n in ((b"\nv ", n_v), (b"\nvt ", n_vt), (b"\nvn ", n_vn)) if n]
-    first_data, end_data = min(starts), max(ends)
+    first_data, end_data = first_v, end_v
+    for key, n in ((b"\nvt ", n_vt), (b"\nvn ", n_vn)):
+        if n:
+            first_data = min(first_data, text.find(key))
+            end_data = max(end_data, text.find(b"\n", text.rfind(key) + 1))
     if first_f < end_data:
         return None
-    if text[first_data:end_data + 1].count(b"\n") - 1 != n_v + n_vt + n_vn:
-        return None
-    first_v, end_v = starts[0], ends[0]
     v_chunk, f_chunk = text[first_v:end_v + 1], text[first_f:end_f + 1]
     # Only v lines in the v chunk, only f lines in the f chunk, only comments or empty lines
     # before, between and after the blocks.
     if v_chunk.count(b"\n") - 1 != n_v or f_chunk.count(b"\n") - 1 != n_f:
         return None
+    if (n_vt or n_vn) and text[first_data:end_data + 1].count(b"\n") - 1 != n_v + n_vt + n_vn:
+        return None
     if not (_comments(text[:first_data + 1]) and _comments(text[end_data:first_f + 1]) and _comments(text[end_f:])):
         return None
     # Only the bytes of decimal numbers (and the keywords) appear in the data lines.
-    data_lines = text[first_data:end_data + 1].replace(b"\nvt ", b"\n").replace(b"\nvn ", b"\n")
-    if data_lines.replace(b"\nv ", b"\n").translate(None, b"0123456789.-+eE \n"):
+    if v_chunk.translate(None, b"0123456789.-+eE v\n"):
         return None
+    if n_vt or n_vn:
+        extra = text[first_data:first_v + 1] + text[end_v:end_data + 1]  # the vt and vn lines
+        if extra.replace(b"\nvt ", b"\n").replace(b"\nvn ", b"\n").translate(None, b"0123456789.-+eE \n"):
+            return None
     if f_chunk.translate(None, b"0123456789/ f\n"):
         return None
-    kinds = _corner_form(f_chunk, n_f)
+    kinds = _corner_form(f_chunk, n_f) if b"/" in f_chunk else ["v"]
     if kinds is None:
         return None
     per_corner = [{"v": n_v, "vt": n_vt, "vn": n_vn}[kind] for kind in kinds]
-    f_chunk = f_chunk.replace(b"//", b" ").replace(b"/", b" ")
+    if len(kinds) > 1:
+        f_chunk = f_chunk.replace(b"//", b" ").replace(b"/", b" ")
     if not (_values_per_line(v_chunk, n_v, 3) and _values_per_line(f_chunk, n_f, 3 * len(per_corner))):
         return None
     vertices = _fromstring(v_chunk.translate(None, b"v"), np.float64)
     corners = _fromstring(f_chunk.translate(None, b"f"), np.int64)
     if vertices.size != 3 * n_v or corners.size != 3 * len(per_corner) * n_f:
         return None
-    corners = corners.reshape(n_f, 3, len(per_corner))
     # Each index in range of its kind's lines (trimesh decides what other files mean).
-    for column, count in enumerate(per_corner):
-        if corners[..., column].min() < 1 or corners[..., column].max() > count:
+    if len(per_corner) == 1:
+        if corners.min() < 1 or corners.max() > n_v:
             return None
+        faces = corners.reshape(n_f, 3) - 1
+    else:
+        corners = corners.reshape(n_f, 3, len(per_corner))
+        for column, count in enumerate(per_corner):
+            if corners[..., column].min() < 1 or corners[..., column].max() > count:
+                return None
+        faces = np.ascontiguousarray(corners[..., 0]) - 1
     vertices = vertices.reshape(n_v, 3)
-    faces = np.ascontiguousarray(corners[..., 0]) - 1
     # As trimesh: keep only the vertices some face uses, in file order.
     used = np.zeros(n_v, dtype=bool)
     used[faces.ravel()] = True
