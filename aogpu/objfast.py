@@ -1,7 +1,7 @@
 """A fast reader for plain Wavefront OBJ files, so ``aogpu bake mesh.obj`` need not import trimesh.
 
 Importing trimesh costs about 0.15 s and its OBJ parser about 0.3 s on the 69k-face bunny;
-this reader takes about 30 ms. It accepts only files whose every line is ``v X Y Z``,
+this reader takes 30-80 ms (by machine). It accepts only files whose every line is ``v X Y Z``,
 ``vt ...`` or ``vn ...`` (numbers only), ``f A B C`` (three corners, each a positive 1-based
 index, or all of the file's corners ``v/vt``, all ``v//vn`` or all ``v/vt/vn``), a ``#``
 comment or empty. For files without texture coordinates and normals it returns exactly what
