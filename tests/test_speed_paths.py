@@ -240,13 +240,18 @@ WITH_UV_OR_NORMALS = [
 ]
 
 
-@pytest.mark.parametrize("data", WITH_UV_OR_NORMALS)
-def test_fast_obj_reader_keeps_the_triangles_of_files_with_uvs_or_normals(tmp_path, data):
+def _read_both(tmp_path, data: bytes):
+    """The fast reader's arrays (which must be there) and trimesh's mesh of the same file."""
     path = tmp_path / "m.obj"
     path.write_bytes(data)
     fast = read_plain_obj(data)
     assert fast is not None
-    tm = trimesh.load(path, process=False)
+    return fast, trimesh.load(path, process=False), path
+
+
+@pytest.mark.parametrize("data", WITH_UV_OR_NORMALS)
+def test_fast_obj_reader_keeps_the_triangles_of_files_with_uvs_or_normals(tmp_path, data):
+    fast, tm, _ = _read_both(tmp_path, data)
     assert np.array_equal(fast[0][fast[1]], tm.vertices[tm.faces])
     assert len(fast[0]) <= len(tm.vertices) and fast[1].max() == len(fast[0]) - 1  # unused ones dropped
 
@@ -277,11 +282,7 @@ NOT_PLAIN = [
 
 @pytest.mark.parametrize("data", PLAIN)
 def test_fast_obj_reader_on_plain_files(tmp_path, data):
-    path = tmp_path / "m.obj"
-    path.write_bytes(data)
-    fast = read_plain_obj(data)
-    assert fast is not None
-    tm = trimesh.load(path, process=False)
+    fast, tm, path = _read_both(tmp_path, data)
     assert np.array_equal(fast[0], tm.vertices) and np.array_equal(fast[1], tm.faces)
     assert aogpu.load_mesh(path).digest == aogpu.load_mesh(tm).digest
 
