@@ -36,7 +36,7 @@ def read_plain_obj(data: bytes) -> Optional[tuple[np.ndarray, np.ndarray]]:
         data = data.replace(b"\r\n", b"\n")
         if b"\r" in data:
             return None
-    if b"\\\n" in data or b"-e" in data or b"+e" in data:  # trimesh rewrites these first
+    if b"\\\n" in data:  # trimesh joins continued lines first
         return None
     if b"usemtl" in data or b"mtllib" in data:  # even in a comment, trimesh acts on these
         return None
@@ -61,6 +61,8 @@ def read_plain_obj(data: bytes) -> Optional[tuple[np.ndarray, np.ndarray]]:
             end_data = max(end_data, text.find(b"\n", text.rfind(key) + 1))
     if first_f < end_data:
         return None
+    if b"-e" in text[first_data:end_data + 1] or b"+e" in text[first_data:end_data + 1]:
+        return None  # trimesh rewrites these in the vertex data first
     v_chunk, f_chunk = text[first_v:end_v + 1], text[first_f:end_f + 1]
     # Only v lines in the v chunk, only f lines in the f chunk, only comments or empty lines
     # before, between and after the blocks.

@@ -230,6 +230,7 @@ PLAIN = [
     b"# header\n\n#\nv 0 0 0\nv 1 0 0\nv 0 1 0\nv 5 5 5\n\n# faces\nf 1 2 3\nf 2 3 1\n# end\n",  # unused vertex 4
     b"v 1e-06 -2.5E+3 .5\r\nv 1.0 0 0\r\nv 0 1 0\r\nv 9 9 9\r\nf 4 2 3\r\nf 1 2 4\r\n",  # CRLF, exponents
     b"v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3",  # no final newline
+    b"# re-exported, e+e\nv 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n",  # -e / +e outside the vertex data
 ]
 WITH_UV_OR_NORMALS = [
     b"v 0 0 0\nv 1 0 0\nv 0 1 0\nvt 0 0\nf 1/1 2/1 3/1\n",
@@ -277,6 +278,8 @@ NOT_PLAIN = [
     b"v nan 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n",
     b"v 1.2.3 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n",  # not a number, though made of number bytes
     b"v - 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n",
+    b"v 1-e5 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n",  # trimesh rewrites -e in the vertex data
+    b"v 0 0 0\nv 1 0 0\nv 0 1 0\nvt 1+e2 0\nf 1/1 2/1 3/1\n",
 ]
 
 
