@@ -15,12 +15,12 @@ import threading
 import weakref
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Any, Union
+from typing import Any, Optional, Union
 
 import numpy as np
 
 from .errors import MeshError
-from .objfast import read_plain_obj
+from .objfast import material_library, read_plain_obj
 
 #: A triangle whose area is at most this fraction of the squared box diagonal counts as
 #: zero-area and is dropped: it covers no sky, and its normal is undefined.
@@ -184,6 +184,17 @@ def _describe_load_failure(exc: BaseException) -> str:
     return type(exc).__name__
 
 
+def _textured_library(obj: Path, library: Optional[str]) -> bool:
+    """Whether an OBJ's material library (its ``mtllib`` name, beside the file) maps
+    textures, whose colours trimesh reads as the mesh's albedo."""
+    if not library:
+        return False
+    try:
+        return b"map_" in (obj.parent / library).read_bytes()
+    except OSError:  # trimesh cannot read it either, and loads no material
+        return False
+
+
 def _load_file(path: Path) -> tuple[np.ndarray, np.ndarray, Any]:
     if not path.exists():
         raise MeshError(f"mesh file not found: {path}")
@@ -197,8 +208,10 @@ def _load_file(path: Path) -> tuple[np.ndarray, np.ndarray, Any]:
     if path.stat().st_size == 0:
         raise MeshError(f"mesh file {path} is empty (0 bytes); give a complete mesh file")
     plain = read_plain_obj(data) if data else None
-    if plain is not None:
-        return plain[0], plain[1], None  # such a file has no colours (trimesh finds none either)
+    if plain is not None and not _textured_library(path, material_library(data)):
+        # Such a file has no colours: trimesh finds none either, for a missing library or
+        # one of plain colours (Kd), as it finds none for an OBJ with no library.
+        return plain[0], plain[1], None
     # Imported here, not at the top: trimesh takes ~0.15 s to import, which a bake of a
     # plain OBJ (the common case) never needs.
     import trimesh

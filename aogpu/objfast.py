@@ -3,14 +3,16 @@
 Importing trimesh costs about 0.15 s and its OBJ parser about 0.3 s on the 69k-face bunny;
 this reader takes 30-80 ms (by machine). It accepts only files whose every line is ``v X Y Z``,
 ``vt ...`` or ``vn ...`` (numbers only), ``f A B C`` (three corners, each a positive 1-based
-index, or all of the file's corners ``v/vt``, all ``v//vn`` or all ``v/vt/vn``), a ``#``
-comment or empty. For files without texture coordinates and normals it returns exactly what
-``trimesh.load(path, process=False)`` gives (same float parser, same dropping of vertices no
-face uses; a test compares the two). With them it returns the same triangles in the same
-order, with the file's own vertices: trimesh splits a vertex wherever it has two texture
-coordinates or normals, which the bake, having no use for either, does not need. Anything
-else -- quads, groups, materials, negative indices -- returns ``None`` and the caller falls
-back to trimesh.
+index, or all of the file's corners ``v/vt``, all ``v//vn`` or all ``v/vt/vn``), one
+``mtllib`` and one ``usemtl`` line before the faces, a ``#`` comment or empty. For files
+without texture coordinates and normals it returns exactly what ``trimesh.load(path,
+process=False)`` gives (same float parser, same dropping of vertices no face uses; a test
+compares the two). With them it returns the same triangles in the same order, with the file's
+own vertices: trimesh splits a vertex wherever it has two texture coordinates or normals,
+which the bake, having no use for either, does not need. A material library that maps
+textures is left to trimesh by the caller (:func:`material_library`; their colours are the
+mesh's albedo). Anything else -- quads, groups, several materials, negative indices --
+returns ``None`` and the caller falls back to trimesh.
 """
 
 from __future__ import annotations
@@ -27,9 +29,10 @@ def read_plain_obj(data: bytes) -> Optional[tuple[np.ndarray, np.ndarray]]:
     """``(vertices (V, 3) float64, faces (F, 3) int64)`` of a plain OBJ, else ``None``.
 
     Plain here also means laid out as such files are written: one block of ``v``, ``vt`` and
-    ``vn`` lines (the ``v`` lines together), then every ``f`` line, values separated by single
-    spaces; comments and empty lines only before, between and after the two blocks. Texture
-    coordinates and normals are checked (numbers only, indices in range) and not kept.
+    ``vn`` lines (in any order), then every ``f`` line, values separated by single spaces;
+    comments and empty lines only before, between and after the two blocks, and the material
+    lines before the faces. Texture coordinates and normals are checked (numbers only, indices
+    in range) and not kept.
     Every check is a byte-string scan or one numpy pass; nothing loops over lines in Python.
     """
     if b"\r" in data:
@@ -38,9 +41,15 @@ def read_plain_obj(data: bytes) -> Optional[tuple[np.ndarray, np.ndarray]]:
             return None
     if b"\\\n" in data:  # trimesh joins continued lines first
         return None
-    if b"usemtl" in data or b"mtllib" in data:  # even in a comment, trimesh acts on these
+    # One material library and one material at most, each on a line of its own: trimesh acts
+    # on the first "mtllib" even in a comment, and groups faces by material.
+    n_mtllib, n_usemtl = data.count(b"mtllib"), data.count(b"usemtl")
+    if n_mtllib > 1 or n_usemtl > 1:
         return None
     text = b"\n" + data.strip() + b"\n"
+    for key, n in ((b"mtllib", n_mtllib), (b"usemtl", n_usemtl)):
+        if n and text.count(b"\n" + key + b" ") != 1:
+            return None
     n_v, n_f = text.count(b"\nv "), text.count(b"\nf ")
     if n_v < 3 or n_f == 0:
         return None
@@ -64,20 +73,25 @@ def read_plain_obj(data: bytes) -> Optional[tuple[np.ndarray, np.ndarray]]:
     if b"-e" in text[first_data:end_data + 1] or b"+e" in text[first_data:end_data + 1]:
         return None  # trimesh rewrites these in the vertex data first
     v_chunk, f_chunk = text[first_v:end_v + 1], text[first_f:end_f + 1]
-    # Only v lines in the v chunk, only f lines in the f chunk, only comments or empty lines
-    # before, between and after the blocks.
-    if v_chunk.count(b"\n") - 1 != n_v or f_chunk.count(b"\n") - 1 != n_f:
+    # Only v, vt and vn lines in the vertex data, only f lines in the f chunk, only comments,
+    # empty lines and the material lines before and between the blocks, and comments after.
+    if f_chunk.count(b"\n") - 1 != n_f:
         return None
     if (n_vt or n_vn) and text[first_data:end_data + 1].count(b"\n") - 1 != n_v + n_vt + n_vn:
         return None
-    if not (_comments(text[:first_data + 1]) and _comments(text[end_data:first_f + 1]) and _comments(text[end_f:])):
+    if v_chunk.count(b"\n") - 1 != n_v:
+        if not (n_vt or n_vn):
+            return None
+        v_chunk = _v_lines(text[first_data:end_data + 1])  # v lines between vt and vn lines
+    if not (_comments(text[:first_data + 1], True) and _comments(text[end_data:first_f + 1], True)
+            and _comments(text[end_f:])):
         return None
     # Only the bytes of decimal numbers (and the keywords) appear in the data lines.
     if v_chunk.translate(None, b"0123456789.-+eE v\n"):
         return None
     if n_vt or n_vn:
-        extra = text[first_data:first_v + 1] + text[end_v:end_data + 1]  # the vt and vn lines
-        if extra.replace(b"\nvt ", b"\n").replace(b"\nvn ", b"\n").translate(None, b"0123456789.-+eE \n"):
+        lines = text[first_data:end_data + 1].replace(b"\nvt ", b"\n").replace(b"\nvn ", b"\n")
+        if lines.replace(b"\nv ", b"\n").translate(None, b"0123456789.-+eE \n"):
             return None
     if f_chunk.translate(None, b"0123456789/ f\n"):
         return None
@@ -143,12 +157,33 @@ def _fromstring(text: bytes, dtype) -> np.ndarray:
             return np.zeros(0, dtype=dtype)
 
 
-def _comments(lines: bytes) -> bool:
+def material_library(data: bytes) -> Optional[str]:
+    """The material library a file :func:`read_plain_obj` reads names (its ``mtllib`` line),
+    as written, or None; the caller decides whether trimesh must read it (textures)."""
+    at = data.find(b"mtllib ")
+    if at < 0:
+        return None
+    end = data.find(b"\n", at)
+    return data[at + 7:end if end >= 0 else len(data)].decode("utf-8", "replace").strip()
+
+
+def _v_lines(block: bytes) -> bytes:
+    """The ``v`` lines of a block of ``v``, ``vt`` and ``vn`` lines (from the newline before
+    the first to the one after the last) as one chunk of the same form: one numpy mask."""
+    c = np.frombuffer(block, dtype=np.uint8)
+    starts = np.flatnonzero(c == _NEWLINE)  # before each line, and the last byte
+    is_v = c[starts[:-1] + 2] == _SPACE      # "\nv " against "\nvt" and "\nvn"
+    return c[:-1][np.repeat(is_v, np.diff(starts))].tobytes() + b"\n"
+
+
+def _comments(lines: bytes, materials: bool = False) -> bool:
     """Whether the lines of ``lines`` (which starts and ends with a newline) are all empty or
-    comments. Only the few lines of a header are split here."""
+    comments, or with ``materials`` also ``mtllib`` and ``usemtl`` lines. Only the few lines
+    of a header are split here."""
     if len(lines) <= 1:
         return True
-    return all(not line or line.startswith(b"#") for line in lines[1:-1].split(b"\n"))
+    keep = (b"#", b"mtllib ", b"usemtl ") if materials else (b"#",)
+    return all(not line or line.startswith(keep) for line in lines[1:-1].split(b"\n"))
 
 
 def _values_per_line(chunk: bytes, n_lines: int, values: int) -> bool:

@@ -199,30 +199,51 @@ def test_fast_obj_reader_matches_trimesh_or_declines(name):
     path = mesh_path(name)
     fast = read_plain_obj(path.read_bytes())
     tm = trimesh.load(path, process=False)
-    if name == "plant2":  # materials: trimesh reads their colours
-        assert fast is None
-        return
     assert fast is not None
     assert fast[0].dtype == tm.vertices.dtype and fast[1].dtype == tm.faces.dtype
     by_path, by_trimesh = aogpu.load_mesh(path), aogpu.load_mesh(tm)
     assert by_path.albedo is None and by_trimesh.albedo is None  # no colours in these files
-    if name == "spot":  # texture coordinates: trimesh splits vertices at seams, the reader does not
-        assert len(fast[0]) < len(tm.vertices)
+    if name in ("spot", "plant2"):  # texture coordinates: trimesh may split vertices at seams
+        assert len(fast[0]) <= len(tm.vertices)
         assert np.array_equal(fast[0][fast[1]], tm.vertices[tm.faces])  # the same triangles in order
         return
     assert np.array_equal(fast[0], tm.vertices) and np.array_equal(fast[1], tm.faces)
     assert by_path.digest == by_trimesh.digest
 
 
-def test_a_textured_obj_bakes_as_trimesh_loads_it(ctx):
-    """spot.obj has texture coordinates: the fast reader's unsplit vertices make the same
-    triangles, so both propagations' volumes are bit-identical to those of trimesh's mesh."""
-    path = mesh_path("spot")
+@pytest.mark.parametrize("name", ["spot", "plant2"])  # texture coordinates; plant2 also normals, a material
+def test_a_textured_obj_bakes_as_trimesh_loads_it(ctx, name):
+    """The fast reader's unsplit vertices make the same triangles, so both propagations'
+    volumes are bit-identical to those of trimesh's mesh, and the albedo is the same."""
+    path = mesh_path(name)
     tm = trimesh.load(path, process=False)
+    assert aogpu.load_mesh(path).albedo == aogpu.load_mesh(tm).albedo
     for propagation in ("sweep", "solid-angle"):
         a = aogpu.bake(path, 16, propagation=propagation, context=ctx)
         b = aogpu.bake(tm, 16, propagation=propagation, context=ctx)
         assert np.array_equal(a.data, b.data) and np.array_equal(a.bounds, b.bounds)
+
+
+TRIANGLE_WITH_MATERIAL = b"mtllib m.mtl\nv 0 0 0\nv 1 0 0\nv 0 1 0\nvt 0 0\nvt 1 0\nvt 0 1\nusemtl red\nf 1/1 2/2 3/3\n"
+
+
+@pytest.mark.parametrize("library", [None, b"newmtl red\nKd 0.9 0.1 0.1\n", b"newmtl red\nKd 1 1 1\nmap_Kd red.png\n"])
+def test_an_obj_with_a_material_has_trimesh_s_albedo(tmp_path, library):
+    """A material library that is missing or of plain colours leaves the mesh without colours
+    in trimesh too; one that maps a texture is read by trimesh (the texture's mean colour)."""
+    from PIL import Image
+
+    path = tmp_path / "m.obj"
+    path.write_bytes(TRIANGLE_WITH_MATERIAL)
+    if library is not None:
+        (tmp_path / "m.mtl").write_bytes(library)
+        Image.new("RGB", (2, 2), (230, 20, 20)).save(tmp_path / "red.png")
+    assert read_plain_obj(TRIANGLE_WITH_MATERIAL) is not None
+    by_path, by_trimesh = aogpu.load_mesh(path), aogpu.load_mesh(trimesh.load(path, process=False))
+    assert by_path.albedo == by_trimesh.albedo
+    if library is not None and b"map_Kd" in library:
+        assert by_path.albedo is not None and by_path.albedo[0] > by_path.albedo[1]  # the red texture
+    assert np.array_equal(by_path.vertices[by_path.faces], by_trimesh.vertices[by_trimesh.faces])
 
 
 PLAIN = [
@@ -238,6 +259,10 @@ WITH_UV_OR_NORMALS = [
     # vt and vn before the v lines; vertex 2 has two texture coordinates (a seam trimesh splits)
     b"# x\nvt 0 0\nvt 1 0\nvn 0 0 1\nv 0 0 0\nv 1 0 0\nv 0 1 0\nv 1 1 0\n\nf 1/1/1 2/2/1 3/1/1\nf 2/1/1 4/1/1 3/2/1\n",
     b"v 0 0 0\nv 1 0 0\nv 0 1 0\nv 9 9 9\nvt 0.5 1e-3\nvt 1 1 0\nf 4/2 2/1 3/1\n",  # unused vertex 1
+    b"v 0 0 0\nvt 0 0\nv 1 0 0\nv 0 1 0\nf 1/1 2/1 3/1\n",  # v lines not together
+    # each vertex's v, vn and vt lines together, as plant2's, and a material
+    b"# x\nv 0 0 0\nvn 0 0 1\nvt 0 0\nv 1 0 0\nvn 0 0 1\nvt 1 0\nv 0 1 0\nvn 0 0 1\nvt 0 1\n"
+    b"mtllib none.mtl\nusemtl a\nf 1/1/1 2/2/2 3/3/3\n",
 ]
 
 
@@ -264,7 +289,6 @@ NOT_PLAIN = [
     b"v 0 0 0\nv 1 0 0\nv 0 1 0\nvt 0 0\nf 1/2 2/1 3/1\n",  # a texture index out of range
     b"v 0 0 0\nv 1 0 0\nv 0 1 0\nvt 0 0\nf 1/ 2/ 3/\n",
     b"v 0 0 0\nv 1 0 0\nv 0 1 0\nvt 0 0\nvn 0 0 1\nf 1/1/ 2/1/ 3/1/\n",
-    b"v 0 0 0\nvt 0 0\nv 1 0 0\nv 0 1 0\nf 1/1 2/1 3/1\n",  # v lines not together
     b"v 0 0 0\nv 1 0 0\nv 0 1 0\nvn n a n\nf 1//1 2//1 3//1\n",
     b"o thing\nv 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n",
     b"v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\nv 0 0 1\nf 1 2 4\n",  # interleaved
@@ -273,6 +297,10 @@ NOT_PLAIN = [
     b"v 0\t0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n",  # a tab
     b"v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3 # c\n",
     b"# mtllib x.mtl\nv 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n",
+    b"v 0 0 0\nv 1 0 0\nv 0 1 0\nusemtl a\nf 1 2 3\nusemtl b\nf 3 2 1\n",  # trimesh groups by material
+    b"v 0 0 0\nv 1 0 0\nusemtl a\nv 0 1 0\nf 1 2 3\n",  # a material line among the vertices
+    b"v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\nusemtl a\n",  # after the faces
+    b"mtllib a.mtl\nmtllib b.mtl\nv 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n",
     b"v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 9\n",  # out of range: trimesh's error
     b"v 0 0 0\nv 1 0 0\nv 0 1 0\n",
     b"v nan 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n",
@@ -295,7 +323,7 @@ def test_fast_obj_reader_declines_the_rest(data):
     assert read_plain_obj(data) is None
 
 
-@pytest.mark.parametrize("name", ["teapot", "spot"])  # spot has texture coordinates
+@pytest.mark.parametrize("name", ["teapot", "spot", "plant2"])  # texture coordinates; normals, a material
 def test_bake_of_a_plain_obj_does_not_import_trimesh(tmp_path, name):
     code = ("import sys; from aogpu.cli import main; "
             f"rc = main(['bake', {str(mesh_path(name))!r}, '-r', '8', '-o', {str(tmp_path / 't.npz')!r}]); "
