@@ -116,6 +116,15 @@ def _face_colours(geom: Any) -> tuple[np.ndarray, str] | None:
             # trimesh gives an OBJ with UVs but no material a 2x2 grey placeholder image: not a colour.
             if image is not None and np.array_equal(np.asarray(image), placeholder):
                 return None
+            if image is None:
+                # A material of one colour (an MTL's Kd and no map_Kd): trimesh cannot
+                # sample it as a texture. Kd is a reflectance, so linear already; trimesh
+                # keeps it as 8 bits.
+                main = getattr(material, "main_color", None)
+                if main is None:
+                    return None
+                rgb = np.asarray(main, dtype=np.float64)[:3] / 255.0
+                return np.tile(rgb, (len(geom.faces), 1)), "material colour"
             corners = np.asarray(visual.to_color().vertex_colors)[:, :3] / 255.0
             return srgb_to_linear(corners)[geom.faces].mean(axis=1), "texture"
         if kind == "vertex":
@@ -130,8 +139,9 @@ def _face_colours(geom: Any) -> tuple[np.ndarray, str] | None:
 
 def mean_colour(obj: Any) -> tuple[tuple[float, float, float], str] | None:
     """Area-weighted mean of a trimesh object's vertex, face or texture colours (linear RGB,
-    averaged after decoding sRGB) and its source; None when it has none. In a scene, parts
-    without colours count as :data:`DEFAULT_ALBEDO`."""
+    averaged after decoding sRGB), or of its materials' single colours (linear), and its
+    source; None when it has none. In a scene, parts without colours count as
+    :data:`DEFAULT_ALBEDO`."""
     import trimesh
 
     geoms = ([g for g in obj.dump(concatenate=False) if isinstance(g, trimesh.Trimesh)]
@@ -184,15 +194,10 @@ def _describe_load_failure(exc: BaseException) -> str:
     return type(exc).__name__
 
 
-def _textured_library(obj: Path, library: Optional[str]) -> bool:
-    """Whether an OBJ's material library (its ``mtllib`` name, beside the file) maps
-    textures, whose colours trimesh reads as the mesh's albedo."""
-    if not library:
-        return False
-    try:
-        return b"map_" in (obj.parent / library).read_bytes()
-    except OSError:  # trimesh cannot read it either, and loads no material
-        return False
+def _library_found(obj: Path, library: Optional[str]) -> bool:
+    """Whether an OBJ names a material library (its ``mtllib`` name, beside the file) that
+    exists: its colours or textures are the mesh's albedo, which trimesh reads."""
+    return bool(library) and (obj.parent / library).is_file()
 
 
 def _load_file(path: Path) -> tuple[np.ndarray, np.ndarray, Any]:
@@ -208,9 +213,8 @@ def _load_file(path: Path) -> tuple[np.ndarray, np.ndarray, Any]:
     if path.stat().st_size == 0:
         raise MeshError(f"mesh file {path} is empty (0 bytes); give a complete mesh file")
     plain = read_plain_obj(data) if data else None
-    if plain is not None and not _textured_library(path, material_library(data)):
-        # Such a file has no colours: trimesh finds none either, for a missing library or
-        # one of plain colours (Kd), as it finds none for an OBJ with no library.
+    if plain is not None and not _library_found(path, material_library(data)):
+        # Such a file has no colours: with no library, or a missing one, trimesh finds none.
         return plain[0], plain[1], None
     # Imported here, not at the top: trimesh takes ~0.15 s to import, which a bake of a
     # plain OBJ (the common case) never needs.

@@ -9,9 +9,8 @@ without texture coordinates and normals it returns exactly what ``trimesh.load(p
 process=False)`` gives (same float parser, same dropping of vertices no face uses; a test
 compares the two). With them it returns the same triangles in the same order, with the file's
 own vertices: trimesh splits a vertex wherever it has two texture coordinates or normals,
-which the bake, having no use for either, does not need. A material library that maps
-textures is left to trimesh by the caller (:func:`material_library`; their colours are the
-mesh's albedo). Anything else -- quads, groups, several materials, negative indices --
+which the bake, having no use for either, does not need. A material library that exists is
+left to trimesh by the caller (:func:`material_library`; its colours are the mesh's albedo). Anything else -- quads, groups, several materials, negative indices --
 returns ``None`` and the caller falls back to trimesh.
 """
 

@@ -94,7 +94,7 @@ class BakeOptions:
         flag="--memory-budget")
     albedo: Optional[tuple[float, float, float]] = _option(
         None, "output", "the model's diffuse reflectance in the metadata, for the first bounce: linear R,G,B in "
-                        "[0, 1] (None: the area-weighted mean of the mesh's vertex, face or texture colours, "
+                        "[0, 1] (None: the area-weighted mean of the mesh's vertex, face, texture or material colours, "
                         f"else grey {DEFAULT_ALBEDO[0]})",
         flag="--albedo")
 

@@ -229,8 +229,8 @@ TRIANGLE_WITH_MATERIAL = b"mtllib m.mtl\nv 0 0 0\nv 1 0 0\nv 0 1 0\nvt 0 0\nvt 1
 
 @pytest.mark.parametrize("library", [None, b"newmtl red\nKd 0.9 0.1 0.1\n", b"newmtl red\nKd 1 1 1\nmap_Kd red.png\n"])
 def test_an_obj_with_a_material_has_trimesh_s_albedo(tmp_path, library):
-    """A material library that is missing or of plain colours leaves the mesh without colours
-    in trimesh too; one that maps a texture is read by trimesh (the texture's mean colour)."""
+    """A missing material library leaves the mesh without colours, in trimesh too; one that
+    exists is read by trimesh: its Kd (a reflectance, linear) or its texture's mean colour."""
     from PIL import Image
 
     path = tmp_path / "m.obj"
@@ -241,8 +241,12 @@ def test_an_obj_with_a_material_has_trimesh_s_albedo(tmp_path, library):
     assert read_plain_obj(TRIANGLE_WITH_MATERIAL) is not None
     by_path, by_trimesh = aogpu.load_mesh(path), aogpu.load_mesh(trimesh.load(path, process=False))
     assert by_path.albedo == by_trimesh.albedo
-    if library is not None and b"map_Kd" in library:
+    if library is None:
+        assert by_path.albedo is None
+    elif b"map_Kd" in library:
         assert by_path.albedo is not None and by_path.albedo[0] > by_path.albedo[1]  # the red texture
+    else:
+        np.testing.assert_allclose(by_path.albedo, (230 / 255, 26 / 255, 26 / 255))  # Kd in trimesh's 8 bits
     assert np.array_equal(by_path.vertices[by_path.faces], by_trimesh.vertices[by_trimesh.faces])
 
 
