@@ -116,16 +116,18 @@ def _face_colours(geom: Any) -> tuple[np.ndarray, str] | None:
             # trimesh gives an OBJ with UVs but no material a 2x2 grey placeholder image: not a colour.
             if image is not None and np.array_equal(np.asarray(image), placeholder):
                 return None
-            if image is None:
-                # A material of one colour (an MTL's Kd and no map_Kd): trimesh cannot
-                # sample it as a texture. Kd is a reflectance, so linear already; trimesh
-                # keeps it as 8 bits.
+            try:
+                corners = np.asarray(visual.to_color().vertex_colors)[:, :3] / 255.0
+            except TypeError:
+                # A material of one colour and no image (an MTL's Kd without map_Kd): trimesh
+                # has nothing to sample and raises. Kd is a reflectance, linear already;
+                # trimesh keeps it as 8 bits. (A glTF base colour without a texture fails
+                # otherwise and still gives no colour.)
                 main = getattr(material, "main_color", None)
                 if main is None:
                     return None
                 rgb = np.asarray(main, dtype=np.float64)[:3] / 255.0
                 return np.tile(rgb, (len(geom.faces), 1)), "material colour"
-            corners = np.asarray(visual.to_color().vertex_colors)[:, :3] / 255.0
             return srgb_to_linear(corners)[geom.faces].mean(axis=1), "texture"
         if kind == "vertex":
             corners = np.asarray(visual.vertex_colors)[:, :3] / 255.0
