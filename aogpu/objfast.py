@@ -10,8 +10,9 @@ process=False)`` gives (same float parser, same dropping of vertices no face use
 compares the two). With them it returns the same triangles in the same order, with the file's
 own vertices: trimesh splits a vertex wherever it has two texture coordinates or normals,
 which the bake, having no use for either, does not need. A material library that exists is
-left to trimesh by the caller (:func:`material_library`; its colours are the mesh's albedo). Anything else -- quads, groups, several materials, negative indices --
-returns ``None`` and the caller falls back to trimesh.
+left to trimesh by the caller (:func:`material_library`; its colours are the mesh's albedo).
+Anything else -- quads, groups, several materials, negative indices -- returns ``None`` and
+the caller falls back to trimesh.
 """
 
 from __future__ import annotations
@@ -158,7 +159,7 @@ def _fromstring(text: bytes, dtype) -> np.ndarray:
 
 def material_library(data: bytes) -> Optional[str]:
     """The material library a file :func:`read_plain_obj` reads names (its ``mtllib`` line),
-    as written, or None; the caller decides whether trimesh must read it (textures)."""
+    as written, or None; where it exists, the caller leaves the file to trimesh (colours)."""
     at = data.find(b"mtllib ")
     if at < 0:
         return None
