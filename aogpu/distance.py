@@ -63,18 +63,26 @@ def unpack_cells(packed: np.ndarray, grid: Grid) -> np.ndarray:
 
 def is_closed(mesh: Mesh) -> bool:
     """True when every edge is shared by exactly two faces that traverse it in opposite
-    directions: a watertight, consistently wound mesh, whose inside is well defined. Corners
-    at the same position count as one vertex, so a surface whose vertices are split where it
-    has two texture coordinates or normals (as trimesh loads such OBJ files) is as closed as
-    the same surface with its vertices shared."""
+    directions: a watertight, consistently wound mesh, whose inside is well defined. Where
+    the faces' own vertex indices say otherwise, corners at the same position count as one
+    vertex, so a surface whose vertices are split where it has two texture coordinates or
+    normals (as trimesh loads such OBJ files) is as closed as the same surface with its
+    vertices shared. (Indices first: closed shells that touch are closed by their indices,
+    and welded they share edges four ways.)"""
     f = np.asarray(mesh.faces, dtype=np.int64)
     if len(f) == 0:
         return False
+    if _edges_pair_up(f):
+        return True
     # Positions compared as their 24 bytes: 3x faster than np.unique(axis=0) (a -0.0 beside a
     # 0.0 stays apart, which can only call a mesh open).
     v = np.ascontiguousarray(mesh.vertices, dtype=np.float64)
     _, welded = np.unique(v.view(np.dtype((np.void, 24))).ravel(), return_inverse=True)
-    f = welded.reshape(-1)[f]
+    return _edges_pair_up(welded.reshape(-1)[f])
+
+
+def _edges_pair_up(f: np.ndarray) -> bool:
+    """Whether every directed edge of faces ``f`` (F, 3) appears once, and its reverse too."""
     directed = np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]])
     n = int(f.max()) + 1
     keys = np.sort(directed[:, 0] * n + directed[:, 1])

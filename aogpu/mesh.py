@@ -197,9 +197,17 @@ def _describe_load_failure(exc: BaseException) -> str:
 
 
 def _library_found(obj: Path, library: Optional[str]) -> bool:
-    """Whether an OBJ names a material library (its ``mtllib`` name, beside the file) that
-    exists: its colours or textures are the mesh's albedo, which trimesh reads."""
-    return bool(library) and (obj.parent / library).is_file()
+    """Whether trimesh may find the material library an OBJ names (its ``mtllib`` name): its
+    colours or textures are the mesh's albedo, which trimesh reads. Its resolver tries the
+    name beside the file, without a leading slash, and the bare file name; a name the file
+    system cannot even look up counts as found, for trimesh to decide."""
+    if not library:
+        return False
+    names = (library, library.lstrip("/"), os.path.basename(library))
+    try:
+        return any(name and (obj.parent / name).exists() for name in names)
+    except (OSError, ValueError):  # too long, not permitted, an embedded NUL
+        return True
 
 
 def _load_file(path: Path) -> tuple[np.ndarray, np.ndarray, Any]:

@@ -90,8 +90,11 @@ def read_plain_obj(data: bytes) -> Optional[tuple[np.ndarray, np.ndarray]]:
     if v_chunk.translate(None, b"0123456789.-+eE v\n"):
         return None
     if n_vt or n_vn:
-        lines = text[first_data:end_data + 1].replace(b"\nvt ", b"\n").replace(b"\nvn ", b"\n")
-        if lines.replace(b"\nv ", b"\n").translate(None, b"0123456789.-+eE \n"):
+        # Numbers trimesh parses too (it refuses a file where they are not), one a space.
+        extra = _v_lines(text[first_data:end_data + 1], v=False).replace(b"\nvt ", b"\n").replace(b"\nvn ", b"\n")
+        if extra.translate(None, b"0123456789.-+eE \n") or b"  " in extra or b" \n" in extra:
+            return None
+        if _fromstring(extra, np.float64).size != extra.count(b" ") + n_vt + n_vn:  # a value more than spaces a line
             return None
     if f_chunk.translate(None, b"0123456789/ f\n"):
         return None
@@ -167,13 +170,14 @@ def material_library(data: bytes) -> Optional[str]:
     return data[at + 7:end if end >= 0 else len(data)].decode("utf-8", "replace").strip()
 
 
-def _v_lines(block: bytes) -> bytes:
-    """The ``v`` lines of a block of ``v``, ``vt`` and ``vn`` lines (from the newline before
-    the first to the one after the last) as one chunk of the same form: one numpy mask."""
+def _v_lines(block: bytes, v: bool = True) -> bytes:
+    """The ``v`` lines (else the ``vt`` and ``vn`` lines) of a block of ``v``, ``vt`` and
+    ``vn`` lines (from the newline before the first to the one after the last) as one chunk
+    of the same form: one numpy mask."""
     c = np.frombuffer(block, dtype=np.uint8)
     starts = np.flatnonzero(c == _NEWLINE)  # before each line, and the last byte
     is_v = c[starts[:-1] + 2] == _SPACE      # "\nv " against "\nvt" and "\nvn"
-    return c[:-1][np.repeat(is_v, np.diff(starts))].tobytes() + b"\n"
+    return c[:-1][np.repeat(is_v == v, np.diff(starts))].tobytes() + b"\n"
 
 
 def _comments(lines: bytes, materials: bool = False) -> bool:

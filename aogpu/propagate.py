@@ -62,9 +62,18 @@ class Working:
         self._made.clear()
 
 
+def sampled_upsampling(ctx: Context) -> bool:
+    """Whether the compositions upsample the coarser result with the sampler (``SA_SAMPLED``
+    in ``solid_angle_compose.comp``): on software devices, whose filter weighs in fp32 and
+    ran 1.5x faster than texel fetches on llvmpipe; GPUs keep 8-bit filter fractions, which
+    the fetches' exact weights do not depend on."""
+    return ctx.is_software
+
+
 def _field_texture(gl: moderngl.Context, shape_zyx: tuple) -> moderngl.Texture3D:
     """One channel group (4 floats) of a level's composed result, which the next level's
-    composition samples: trilinear, clamped at the edges (the reference's upsampling)."""
+    composition fetches or samples (trilinear, clamped at the edges: the reference's
+    upsampling, :func:`sampled_upsampling`)."""
     tex = gl.texture3d(_res(shape_zyx), 4, dtype="f4")
     tex.filter = (moderngl.LINEAR, moderngl.LINEAR)  # no mipmaps: complete as it is
     tex.repeat_x = tex.repeat_y = tex.repeat_z = False
@@ -252,7 +261,8 @@ def propagate_sums(ctx: Context, grid: Grid, sums: moderngl.Buffer,
             use_reach = final and masked
             compose = ctx.compute("bake/solid_angle_compose.comp",
                                   {"SA_ACC": int(coarse is not None), "SA_LEVEL0": int(fine is not None),
-                                   "SA_ENCODE": int(final), "SA_REACH": int(use_reach), **block})
+                                   "SA_ENCODE": int(final), "SA_REACH": int(use_reach),
+                                   "SA_SAMPLED": int(sampled_upsampling(ctx)), **block})
             compose["u_rec_res"].value = _res(rec_shape)
             if use_reach:
                 compose["u_reach_res"].value = reach_res

@@ -92,6 +92,19 @@ def test_a_surface_split_at_seams_is_still_closed():
     assert not ds.is_closed(load_mesh((moved, faces)))
 
 
+def test_closed_shells_that_touch_are_closed():
+    """Two cubes sharing a face (or an edge), each closed by its own vertices: the corners
+    they share by position must not be welded into edges of four faces."""
+    import trimesh
+
+    for shift in ((1.0, 0.0, 0.0), (1.0, 1.0, 0.0)):
+        b = trimesh.creation.box()
+        c = trimesh.creation.box()
+        c.apply_translation(shift)
+        both = trimesh.util.concatenate([b, c])
+        assert ds.is_closed(load_mesh((both.vertices, both.faces)))
+
+
 def test_point_triangle_distance_against_dense_sampling(rng):
     tri = rng.normal(size=(1, 3, 3))
     u, v = np.meshgrid(np.linspace(0, 1, 301), np.linspace(0, 1, 301))

@@ -63,6 +63,27 @@ def test_gpu_matches_reference(ctx, case):
     np.testing.assert_allclose(gpu.data, cpu.data, atol=1e-4)
 
 
+@pytest.mark.parametrize("case", ["plate", "sphere"])
+def test_both_upsamplings_match_the_reference(ctx, monkeypatch, case):
+    """The compositions' two upsamplings, the sampler's (software devices) and the texel
+    fetches' (GPUs), each agree with the reference, and with each other to 2e-5, on a
+    non-cubic grid with odd sides."""
+    import aogpu.propagate as stage
+
+    mesh, bounds = _plate() if case == "plate" else _sphere()
+    res = (21, 15, 18)
+    cpu = aogpu.reference.bake(mesh, res, bounds=bounds, propagation="solid-angle")
+    volumes = []
+    for sampled in (True, False):
+        monkeypatch.setattr(stage, "sampled_upsampling", lambda _ctx, sampled=sampled: sampled)
+        gpu = aogpu.bake(mesh, res, bounds=bounds, context=ctx, propagation="solid-angle")
+        np.testing.assert_allclose(gpu.data, cpu.data, atol=1e-4)
+        volumes.append(gpu.data)
+    np.testing.assert_allclose(volumes[0], volumes[1], rtol=0, atol=2e-5)
+    variants = {dict(key[2]).get("SA_SAMPLED") for key in ctx._programs if key[1] == "bake/solid_angle_compose.comp"}
+    assert variants >= {0, 1}  # both programs ran
+
+
 def test_clipped_areas_tile_the_triangle(rng):
     """Clipped to every cell it touches, a triangle's parts add up to the whole: its area
     vector and its area (so no cell counts a face twice, as closed coverage does)."""

@@ -294,6 +294,9 @@ NOT_PLAIN = [
     b"v 0 0 0\nv 1 0 0\nv 0 1 0\nvt 0 0\nf 1/ 2/ 3/\n",
     b"v 0 0 0\nv 1 0 0\nv 0 1 0\nvt 0 0\nvn 0 0 1\nf 1/1/ 2/1/ 3/1/\n",
     b"v 0 0 0\nv 1 0 0\nv 0 1 0\nvn n a n\nf 1//1 2//1 3//1\n",
+    b"v 0 0 0\nv 1 0 0\nv 0 1 0\nvt 1-2 4\nf 1/1 2/1 3/1\n",  # not numbers, though made of number bytes:
+    b"v 0 0 0\nv 1 0 0\nv 0 1 0\nvt 1.2.3 4\nf 1/1 2/1 3/1\n",  # trimesh refuses these files
+    b"v 0 0 0\nv 1 0 0\nv 0 1 0\nvt 0  1\nf 1/1 2/1 3/1\n",
     b"o thing\nv 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n",
     b"v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\nv 0 0 1\nf 1 2 4\n",  # interleaved
     b"v 0 0 0 1\nv 1 0 0 1\nv 0 1 0 1\nf 1 2 3\n",  # w coordinate

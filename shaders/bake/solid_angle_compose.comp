@@ -57,17 +57,38 @@ struct Field {
     vec4 f0, f1, b0, b1, d;
 };
 
-// The coarser result at texture coordinate uvw, trilinear between its 8 nearest cells and
-// clamped at the edges: the sampler's LINEAR filter and CLAMP_TO_EDGE (aogpu.propagate's
-// fields). A fine cell's centre lies 1/4 or 3/4 of the way between coarse centres, weights
-// that even 8-bit filter fractions hold exactly; on llvmpipe the sampler took 1.5x less time
-// than 8 texel fetches and the weights written out.
+// The coarser result, upsampled trilinearly and clamped at the edges, two ways (the stage
+// picks, aogpu.propagate.sampled_upsampling): SA_SAMPLED 1, by the sampler (LINEAR and
+// CLAMP_TO_EDGE fields), 1.5x faster on llvmpipe, whose filter weighs in fp32 (within 7e-6
+// of the fetches); SA_SAMPLED 0, 8 texel fetches and the weights written out, exact where a
+// GPU's filter keeps 8-bit fractions of a coordinate fp32 cannot hold exactly.
+#ifndef SA_SAMPLED
+#define SA_SAMPLED 0
+#endif
+#if SA_SAMPLED
 Field resultAt(vec3 uvw)
 {
     return Field(textureLod(u_coarse[0], uvw, 0.0), textureLod(u_coarse[1], uvw, 0.0),
                  textureLod(u_coarse[2], uvw, 0.0), textureLod(u_coarse[3], uvw, 0.0),
                  textureLod(u_coarse[4], uvw, 0.0));
 }
+#else
+Field resultAt(ivec3 c)
+{
+    c = clamp(c, ivec3(0), u_acc_res - 1);
+    return Field(texelFetch(u_coarse[0], c, 0), texelFetch(u_coarse[1], c, 0), texelFetch(u_coarse[2], c, 0),
+                 texelFetch(u_coarse[3], c, 0), texelFetch(u_coarse[4], c, 0));
+}
+
+void addScaled(inout Field sum, Field x, float wt)
+{
+    sum.f0 += wt * x.f0;
+    sum.f1 += wt * x.f1;
+    sum.b0 += wt * x.b0;
+    sum.b1 += wt * x.b1;
+    sum.d += wt * x.d;
+}
+#endif
 
 Field fromFixed(SolidAnglePart q)
 {
@@ -109,7 +130,20 @@ void main()
 #if SA_ACC == 1
     // Cell-centred trilinear upsampling by 2, clamped at the edges (reference: upsample): the
     // receiver's centre, (r + 0.5) / 2 coarse cells from the coarse grid's low corner.
+#if SA_SAMPLED
     part = composed(part, resultAt((vec3(r) + 0.5) / vec3(2 * u_acc_res)));
+#else
+    Field coarse = Field(vec4(0.0), vec4(0.0), vec4(0.0), vec4(0.0), vec4(0.0));
+    vec3 fr = (vec3(r) + 0.5) * 0.5 - 0.5;
+    ivec3 i0 = ivec3(floor(fr));
+    vec3 t = fr - vec3(i0);
+    for (int corner = 0; corner < 8; ++corner) {
+        ivec3 s = ivec3(corner & 1, (corner >> 1) & 1, corner >> 2);
+        vec3 wt = mix(1.0 - t, t, vec3(s));
+        addScaled(coarse, resultAt(i0 + s), wt.x * wt.y * wt.z);
+    }
+    part = composed(part, coarse);
+#endif
 #endif
 #if SA_LEVEL0
     part = composed((reached & 1u) != 0u ? fromFixed(level0[cell]) : none, part);
