@@ -224,6 +224,18 @@ def test_a_textured_obj_bakes_as_trimesh_loads_it(ctx, name):
         assert np.array_equal(a.data, b.data) and np.array_equal(a.bounds, b.bounds)
 
 
+@pytest.mark.parametrize("name", ["sub/m.mtl", "/m.mtl", "x" * 300 + ".mtl"])
+def test_a_material_library_is_found_as_trimesh_finds_it(tmp_path, name):
+    """trimesh's resolver also tries the name without a leading slash and the bare file name;
+    a name the file system cannot look up (too long) is left to trimesh, not an error."""
+    (tmp_path / "m.mtl").write_bytes(b"newmtl red\nKd 0.8 0.1 0.1\n")
+    path = tmp_path / "t.obj"
+    path.write_bytes(TRIANGLE_WITH_MATERIAL.replace(b"m.mtl", name.encode()))
+    by_path = aogpu.load_mesh(path)
+    assert by_path.albedo == aogpu.load_mesh(trimesh.load(path, process=False)).albedo
+    assert (by_path.albedo is None) == name.startswith("x")
+
+
 TRIANGLE_WITH_MATERIAL = b"mtllib m.mtl\nv 0 0 0\nv 1 0 0\nv 0 1 0\nvt 0 0\nvt 1 0\nvt 0 1\nusemtl red\nf 1/1 2/2 3/3\n"
 
 
