@@ -74,9 +74,9 @@ def is_closed(mesh: Mesh) -> bool:
         return False
     if _edges_pair_up(f):
         return True
-    # Positions compared as their 24 bytes: 3x faster than np.unique(axis=0) (a -0.0 beside a
-    # 0.0 stays apart, which can only call a mesh open).
-    v = np.ascontiguousarray(mesh.vertices, dtype=np.float64)
+    # Positions compared as their 24 bytes, 3x faster than np.unique(axis=0); adding 0.0 turns
+    # -0.0 into 0.0, the one pair of equal floats with other bytes (the values are finite).
+    v = np.ascontiguousarray(mesh.vertices, dtype=np.float64) + 0.0
     _, welded = np.unique(v.view(np.dtype((np.void, 24))).ravel(), return_inverse=True)
     return _edges_pair_up(welded.reshape(-1)[f])
 

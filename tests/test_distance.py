@@ -87,6 +87,9 @@ def test_a_surface_split_at_seams_is_still_closed():
     users = np.flatnonzero((faces == corner).any(axis=1))[:2]  # two of its faces take the copy
     faces[users] = np.where(faces[users] == corner, len(vertices) - 1, faces[users])
     assert ds.is_closed(load_mesh((vertices, faces)))
+    signed_zero = vertices.copy()
+    signed_zero[corner, 0], signed_zero[-1, 0] = 0.0, -0.0  # the corner moved onto x = 0, its copy onto -0
+    assert ds.is_closed(load_mesh((signed_zero, faces)))
     moved = vertices.copy()
     moved[-1] += 1e-3
     assert not ds.is_closed(load_mesh((moved, faces)))
