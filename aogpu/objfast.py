@@ -62,7 +62,7 @@ def read_plain_obj(data: bytes) -> Optional[tuple[np.ndarray, np.ndarray]]:
         n_vt, n_vn = text.count(b"\nvt ", 0, first_f), text.count(b"\nvn ", 0, first_f)
     end_v = text.find(b"\n", text.rfind(b"\nv ") + 1)  # the newline after the last v line
     end_f = text.find(b"\n", text.rfind(b"\nf ") + 1)
-    # The vertex data: one block of v, vt and vn lines (the v lines together) before the faces.
+    # The vertex data: one block of v, vt and vn lines, in any order, before the faces.
     first_data, end_data = first_v, end_v
     for key, n in ((b"\nvt ", n_vt), (b"\nvn ", n_vn)):
         if n:
@@ -70,19 +70,21 @@ def read_plain_obj(data: bytes) -> Optional[tuple[np.ndarray, np.ndarray]]:
             end_data = max(end_data, text.find(b"\n", text.rfind(key) + 1))
     if first_f < end_data:
         return None
-    if b"-e" in text[first_data:end_data + 1] or b"+e" in text[first_data:end_data + 1]:
+    block = text[first_data:end_data + 1]
+    if b"-e" in block or b"+e" in block:
         return None  # trimesh rewrites these in the vertex data first
-    v_chunk, f_chunk = text[first_v:end_v + 1], text[first_f:end_f + 1]
+    v_chunk = text[first_v:end_v + 1] if n_vt or n_vn else block
+    f_chunk = text[first_f:end_f + 1]
     # Only v, vt and vn lines in the vertex data, only f lines in the f chunk, only comments,
     # empty lines and the material lines before and between the blocks, and comments after.
     if f_chunk.count(b"\n") - 1 != n_f:
         return None
-    if (n_vt or n_vn) and text[first_data:end_data + 1].count(b"\n") - 1 != n_v + n_vt + n_vn:
+    if (n_vt or n_vn) and block.count(b"\n") - 1 != n_v + n_vt + n_vn:
         return None
     if v_chunk.count(b"\n") - 1 != n_v:
         if not (n_vt or n_vn):
             return None
-        v_chunk = _v_lines(text[first_data:end_data + 1])  # v lines between vt and vn lines
+        v_chunk = _v_lines(block)  # v lines between vt and vn lines
     if not (_comments(text[:first_data + 1], True) and _comments(text[end_data:first_f + 1], True)
             and _comments(text[end_f:])):
         return None
@@ -91,14 +93,14 @@ def read_plain_obj(data: bytes) -> Optional[tuple[np.ndarray, np.ndarray]]:
         return None
     if n_vt or n_vn:
         # Numbers trimesh parses too (it refuses a file where they are not), one a space.
-        extra = _v_lines(text[first_data:end_data + 1], v=False).replace(b"\nvt ", b"\n").replace(b"\nvn ", b"\n")
+        extra = _v_lines(block, v=False).replace(b"\nvt ", b"\n").replace(b"\nvn ", b"\n")
         if extra.translate(None, b"0123456789.-+eE \n") or b"  " in extra or b" \n" in extra:
             return None
         if _fromstring(extra, np.float64).size != extra.count(b" ") + n_vt + n_vn:  # a value more than spaces a line
             return None
     if f_chunk.translate(None, b"0123456789/ f\n"):
         return None
-    kinds = _corner_form(f_chunk, n_f) if b"/" in f_chunk else ["v"]
+    kinds = _corner_form(f_chunk, n_f)
     if kinds is None:
         return None
     per_corner = [{"v": n_v, "vt": n_vt, "vn": n_vn}[kind] for kind in kinds]
@@ -136,10 +138,10 @@ def _corner_form(f_chunk: bytes, n_faces: int) -> Optional[list[str]]:
     """The kinds of index every face corner holds, in order (``v``, ``v/vt``, ``v//vn`` or
     ``v/vt/vn``), or None where the corners do not all share one form. Counted, not split:
     every corner has the form's slashes exactly when the file's slash counts are these."""
+    if b"/" not in f_chunk:  # a search that stops at the first: plain files count nothing
+        return ["v"]
     slashes, doubles = f_chunk.count(b"/"), f_chunk.count(b"//")
     corners = 3 * n_faces
-    if slashes == 0:
-        return ["v"]
     if slashes == corners and doubles == 0:
         return ["v", "vt"]
     if slashes == 2 * corners and doubles == corners:
