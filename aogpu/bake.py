@@ -56,7 +56,7 @@ def check_device(options: BakeOptions, grid: Grid, ctx: Context, *, n_vertices: 
     if options.distance:
         need = with_distance(need, grid.resolution, n_faces)
     if options.propagation == "solid-angle":
-        need = with_solid_angle(need, grid.resolution)
+        need = with_solid_angle(need, grid.resolution, voxelised=options.distance)
     budget = resolve_budget(memory_budget)
     if need.total > budget:
         raise GridError(
@@ -140,9 +140,11 @@ def bake(mesh: MeshSource, options: Union[BakeOptions, Resolution, None] = None,
     timings: dict[str, float] = {"prepare": prepared}
     closed = is_closed(m) if opts.distance else False
     field = None
-    if opts.propagation == "solid-angle":  # BakeOptions refuses distance=True with it
+    if opts.propagation == "solid-angle":
         methods = ("columns", "solid-angle")
-        data, octants = _run_solid_angle(ctx, grid, m, opts.two_sided, timings), None
+        distance_method = sweep_stage.choose_method(ctx, opts.sweep_method) if opts.distance else None
+        data, field = _run_solid_angle(ctx, grid, m, opts.two_sided, timings, distance_method, closed)
+        octants = None
     else:
         methods = (voxelize_stage.choose_method(ctx, opts.voxelize_method),
                    sweep_stage.choose_method(ctx, opts.sweep_method))
@@ -223,9 +225,14 @@ def _run_stages(ctx: Context, grid: Grid, m: Mesh, methods: tuple[str, str], opt
     return data, octants, field
 
 
-def _run_solid_angle(ctx: Context, grid: Grid, m: Mesh, two_sided: bool, timings: dict) -> np.ndarray:
+def _run_solid_angle(ctx: Context, grid: Grid, m: Mesh, two_sided: bool, timings: dict,
+                     distance_method: Optional[str] = None, closed: bool = False
+                     ) -> tuple[np.ndarray, Optional[np.ndarray]]:
     """The solid-angle stages under the sweep's stage names: ``voxelize`` the clipped-area sums,
-    ``sweep`` the pyramid and its level sums, whose last pass writes the texture (``encode`` 0)."""
+    ``sweep`` the pyramid and its level sums, whose last pass writes the texture (``encode`` 0).
+    With a ``distance_method`` (the distance propagation's layout, ``rows`` or ``planes``) the
+    ``distance`` stage also voxelises the mesh for the occupancy the distance field grows from
+    (the sweep's bake gets it from its own voxelisation) and returns the field, else None."""
     working = propagate_stage.Working(ctx, grid)  # the context's, kept for the next bake
     resources = [working]
     try:
@@ -237,10 +244,20 @@ def _run_solid_angle(ctx: Context, grid: Grid, m: Mesh, two_sided: bool, timings
         with _stage(ctx, timings, "sweep"):
             texture = propagate_stage.propagate_sums(ctx, grid, sums, working)
             resources.append(texture)
+        result = None
+        if distance_method is not None:
+            with _stage(ctx, timings, DISTANCE_STAGE):
+                coverage = voxelize(ctx, grid, mesh_gpu, two_sided)
+                resources.append(coverage)
+                extra = upload_distance(ctx, grid, m, closed)
+                resources.append(extra)
+                result = distance(ctx, grid, mesh_gpu, coverage.covered, extra, distance_method)
+                resources.append(result)
         timings["encode"] = 0.0
         with _stage(ctx, timings, "readback"):
             data = read_volume(grid, texture)
+            field = read_distance(grid, result)["distance"] if result is not None else None
     finally:
         for r in resources:
             r.release()
-    return data
+    return data, field

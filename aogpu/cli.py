@@ -42,7 +42,9 @@ def _image_size(text: str) -> tuple[int, int]:
 
 def _format_timings(timings: dict) -> str:
     """Stage times and ``total``, the wall time of the whole bake() call (ms)."""
-    stages = [k for k in ("prepare", "upload", "voxelize", "sweep", "encode", "readback") if k in timings]
+    # aogpu.bake.STAGES with its DISTANCE_STAGE in place (not imported: the CLI loads GL lazily)
+    order = ("prepare", "upload", "voxelize", "sweep", "distance", "encode", "readback")
+    stages = [k for k in order if k in timings]
     parts = [f"{k} {timings[k] * 1e3:.2f}" for k in stages]
     return " | ".join(parts) + f" | total {timings['total'] * 1e3:.2f} ms"
 

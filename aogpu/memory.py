@@ -18,6 +18,8 @@ DEFAULT_MEMORY_BUDGET = 4 << 30
 #: GPU bytes per cell: seeds (8 x u32, a buffer and, during the sweep, its copy in an octant
 #: texture), coverage (u32), swept values (8 x f32, an octant texture), the encoded RGBA32F texels.
 DEVICE_BYTES_PER_CELL = 2 * 4 * N_OCTANTS + 4 + 4 * N_OCTANTS + 16
+#: GPU bytes per cell of the voxeliser's output: seeds (8 x u32) and coverage (u32).
+VOXELISED_BYTES_PER_CELL = 4 * N_OCTANTS + 4
 #: Bytes per cell of the sweep's largest storage buffer: the seeds (the swept values are a
 #: texture, :mod:`aogpu.gl.octants`).
 LARGEST_BUFFER_BYTES_PER_CELL = 4 * N_OCTANTS
@@ -62,11 +64,16 @@ def estimate_memory(resolution: Resolution, n_vertices: int = 0, n_faces: int = 
                           largest_buffer=LARGEST_BUFFER_BYTES_PER_CELL * cells)
 
 
-def with_solid_angle(need: MemoryEstimate, resolution: Resolution) -> MemoryEstimate:
-    """``need`` with ``propagation="solid-angle"``'s buffers in place of the sweep's."""
+def with_solid_angle(need: MemoryEstimate, resolution: Resolution, voxelised: bool = False) -> MemoryEstimate:
+    """``need`` with ``propagation="solid-angle"``'s buffers in place of the sweep's; with
+    ``voxelised`` (a distance field too) also the voxeliser's seeds and coverage, which the
+    distance stage grows from while the propagation's buffers are still held."""
     nx, ny, nz = parse_resolution(resolution)
     cells = nx * ny * nz
-    device = need.device + (solid_angle.DEVICE_BYTES_PER_CELL - DEVICE_BYTES_PER_CELL) * cells
+    per_cell = solid_angle.DEVICE_BYTES_PER_CELL - DEVICE_BYTES_PER_CELL
+    if voxelised:
+        per_cell += VOXELISED_BYTES_PER_CELL
+    device = need.device + per_cell * cells
     return MemoryEstimate(device=device, host=need.host, largest_buffer=solid_angle.PART_BYTES * cells)
 
 

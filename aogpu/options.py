@@ -125,9 +125,6 @@ class BakeOptions:
             raise GridError(f"unknown combine function {self.combine!r}; choose one of {', '.join(COMBINE_MODES)}")
         if self.propagation not in PROPAGATIONS:
             raise GridError(f"unknown propagation {self.propagation!r}; choose one of {', '.join(PROPAGATIONS)}")
-        if self.distance and self.propagation != "sweep":
-            raise GridError(f"propagation {self.propagation!r} has no distance field yet; "
-                            "bake the field with propagation='sweep' (the default)")
         if self.keep_octants and self.propagation != "sweep":
             raise GridError(f"propagation {self.propagation!r} has no swept octants to keep; "
                             "bake with keep_octants=False or propagation='sweep'")

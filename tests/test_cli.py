@@ -78,3 +78,15 @@ def test_failed_bake_keeps_an_earlier_output(tmp_path):
     before = out.read_bytes()
     r = run("bake", tmp_path / "missing.obj", "-o", out)
     assert r.returncode == 2 and out.read_bytes() == before
+
+
+def test_the_bake_line_names_every_stage_in_order():
+    from aogpu import cli
+    from aogpu.bake import DISTANCE_STAGE, STAGES
+
+    timings = {name: 0.001 for name in STAGES + (DISTANCE_STAGE,)}
+    timings["total"] = 0.01
+    names = [part.split()[0] for part in cli._format_timings(timings).split(" | ")[:-1]]
+    expected = list(STAGES)
+    expected.insert(expected.index("sweep") + 1, DISTANCE_STAGE)  # where the bake runs it
+    assert names == expected

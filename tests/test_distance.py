@@ -226,11 +226,28 @@ def test_bake_api_and_reference(ctx):
     assert not bowl.settings["distance"]["signed"] and bowl.distance.min() >= 0
 
 
+@pytest.mark.parametrize("sweep_method", ["rows", "planes"])
+def test_the_solid_angle_bake_has_the_sweep_s_distance_field(ctx, sweep_method):
+    import aogpu
+
+    for mesh, res, two_sided in ((icosphere(0.8, 2, center=(0.2, 0.0, -0.1)), 12, False),
+                                 (open_bowl(), (10, 7, 9), True)):
+        opts = dict(distance=True, two_sided=two_sided, sweep_method=sweep_method, context=ctx)
+        angle = aogpu.bake(mesh, res, propagation="solid-angle", **opts)
+        swept = aogpu.bake(mesh, res, **opts)
+        np.testing.assert_array_equal(angle.distance, swept.distance)
+        assert angle.settings["distance"] == swept.settings["distance"]
+        assert "distance" in angle.timings and angle.timings["total"] >= angle.timings["distance"]
+        # The field leaves the occlusion as it was.
+        np.testing.assert_array_equal(angle.data, aogpu.bake(mesh, res, propagation="solid-angle",
+                                                             two_sided=two_sided, context=ctx).data)
+
+
 def test_bad_input_gets_the_bakes_errors(ctx):
     import aogpu
     from aogpu.bake import check_device
     from aogpu.errors import GridError, MeshError
-    from aogpu.memory import estimate_memory, with_distance
+    from aogpu.memory import VOXELISED_BYTES_PER_CELL, estimate_memory, with_distance, with_solid_angle
 
     with pytest.raises(MeshError, match="no triangles"):
         aogpu.bake((np.eye(3), np.zeros((0, 3), int)), 8, distance=True, context=ctx)
@@ -246,13 +263,26 @@ def test_bad_input_gets_the_bakes_errors(ctx):
     with pytest.raises(GridError, match="largest the distance stage holds"):
         check_device(BakeOptions(distance=True), grid, Big())
     tri = (np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0.0]]), np.array([[0, 1, 2]]))
-    with pytest.raises(GridError, match="no cell of the grid meets the mesh"):
-        aogpu.bake(tri, 8, distance=True, bounds=[[5, 5, 5], [6, 6, 6]], context=ctx)
+    for propagation in ("sweep", "solid-angle"):
+        with pytest.raises(GridError, match="no cell of the grid meets the mesh"):
+            aogpu.bake(tri, 8, distance=True, bounds=[[5, 5, 5], [6, 6, 6]], context=ctx,
+                       propagation=propagation)
+        with pytest.raises(MeshError, match="no triangles"):
+            aogpu.bake((np.eye(3), np.zeros((0, 3), int)), 8, distance=True, context=ctx,
+                       propagation=propagation)
     plain = estimate_memory(64, 3, 1)
     need = with_distance(plain, 64, 1)
     assert need.device > plain.device
     with pytest.raises(GridError, match="memory budget"):  # fits without the field, not with it
         aogpu.bake(tri, 64, distance=True, context=ctx, memory_budget=plain.total + 1)
+    angle = with_solid_angle(plain, 64)
+    angle_need = with_solid_angle(need, 64, voxelised=True)
+    # The field adds its own buffers and, under the solid angle, the voxeliser's output.
+    assert angle_need.device - angle.device == need.device - plain.device + VOXELISED_BYTES_PER_CELL * 64 ** 3
+    with pytest.raises(GridError, match="memory budget"):
+        aogpu.bake(tri, 64, distance=True, propagation="solid-angle", context=ctx,
+                   memory_budget=angle.total + 1)
+    aogpu.bake(tri, 64, distance=True, propagation="solid-angle", context=ctx, memory_budget=angle_need.total)
 
 
 @pytest.mark.parametrize("suffix,encoding", [(".ktx2", "r16f"), (".ktx2", "r32f"), (".exr", "r16f"),
@@ -291,6 +321,12 @@ def test_export_cli_and_refusals(ctx, tmp_path, capsys):
     m.export(mesh_file)
     assert main(["bake", str(mesh_file), "-r", "8", "--distance-field", "-o", str(tmp_path / "s.npz")]) == 0
     assert aogpu.load(tmp_path / "s.npz").distance is not None
+    assert "| distance " in capsys.readouterr().out  # the stage's time is on the bake's line
+    assert main(["bake", str(mesh_file), "-r", "8", "--distance-field", "--propagation", "solid-angle",
+                 "-o", str(tmp_path / "a.npz")]) == 0
+    angle = aogpu.load(tmp_path / "a.npz")
+    assert angle.settings["propagation"] == "solid-angle"
+    np.testing.assert_array_equal(angle.distance, aogpu.load(tmp_path / "s.npz").distance)
     assert main(["export", str(tmp_path / "s.npz"), "--field", "distance", "-o", str(tmp_path / "s.ktx2")]) == 0
     assert "signed" in capsys.readouterr().out
     assert main(["bake", str(mesh_file), "-r", "8", "-o", str(tmp_path / "plain.npz")]) == 0

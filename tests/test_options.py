@@ -96,7 +96,6 @@ def test_positional_resolution_and_overrides():
     ({"voxelize_method": "dda"}, "unknown voxelisation method"),
     ({"sweep_method": "cubes"}, "unknown sweep method"),
     ({"memory_budget": "lots"}, "memory budget"),
-    ({"distance": True, "propagation": "solid-angle"}, "no distance field yet"),
     ({"propagation": "rays"}, "unknown propagation"),
     ({"propagation": "solid-angle", "keep_octants": True}, "no swept octants"),
 ])
