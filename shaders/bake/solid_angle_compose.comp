@@ -25,8 +25,9 @@
 #define SA_LEVEL0 0
 #endif
 
-layout(std430, binding = 0) readonly buffer Parts { SolidAnglePart parts[]; };  // [receiver]
-layout(std430, binding = 4) readonly buffer Level0 { SolidAnglePart level0[]; };  // SA_LEVEL0
+// SolidAnglePart's words as uvec4 (solid_angle_part.glsl), [receiver][SA_PART_UVEC4S]
+layout(std430, binding = 0) readonly buffer Parts { uvec4 parts[]; };
+layout(std430, binding = 4) readonly buffer Level0 { uvec4 level0[]; };  // SA_LEVEL0
 // With SA_REACH, the blocks the scatters of this pass's levels reached (bit 1: the level's
 // sums in Parts, bit 0: level 0's), solid_angle_scatter.comp: elsewhere their sums are all 0,
 // so they are not read. Most of a volume lies beyond every source's reach at levels 0 and 1
@@ -90,16 +91,16 @@ void addScaled(inout Field sum, Field x, float wt)
 }
 #endif
 
-Field fromFixed(SolidAnglePart q)
+Field fromFixed(uvec4 f0, uvec4 f1, uvec4 b0, uvec4 b1, uvec4 lo, uvec4 hi)
 {
-    return Field(
-        vec4(q.front[0], q.front[1], q.front[2], q.front[3]) * u_inv_acc_scale,
-        vec4(q.front[4], q.front[5], q.front[6], q.front[7]) * u_inv_acc_scale,
-        vec4(q.back[0], q.back[1], q.back[2], q.back[3]) * u_inv_acc_scale,
-        vec4(q.back[4], q.back[5], q.back[6], q.back[7]) * u_inv_acc_scale,
-        vec4(directionSum(q.dirHigh[0], q.dirLow[0]), directionSum(q.dirHigh[1], q.dirLow[1]),
-             directionSum(q.dirHigh[2], q.dirLow[2]), 0.0));
+    ivec4 l = ivec4(lo), h = ivec4(hi);
+    return Field(vec4(f0) * u_inv_acc_scale, vec4(f1) * u_inv_acc_scale,
+                 vec4(b0) * u_inv_acc_scale, vec4(b1) * u_inv_acc_scale,
+                 vec4(directionSum(h.x, l.x), directionSum(h.y, l.y), directionSum(h.z, l.z), 0.0));
 }
+#define SA_PART(buf, c) fromFixed(buf[SA_PART_UVEC4S * (c)], buf[SA_PART_UVEC4S * (c) + 1], \
+    buf[SA_PART_UVEC4S * (c) + 2], buf[SA_PART_UVEC4S * (c) + 3], buf[SA_PART_UVEC4S * (c) + 4], \
+    buf[SA_PART_UVEC4S * (c) + 5])
 
 // Per octant, a and c as fractions of the octant's solid angle, independent occluders.
 vec4 union_(vec4 a, vec4 c)
@@ -126,7 +127,7 @@ void main()
 #else
     uint reached = 3u;
 #endif
-    Field part = (reached & 2u) != 0u ? fromFixed(parts[cell]) : none;
+    Field part = (reached & 2u) != 0u ? SA_PART(parts, cell) : none;
 #if SA_ACC == 1
     // Cell-centred trilinear upsampling by 2, clamped at the edges (reference: upsample): the
     // receiver's centre, (r + 0.5) / 2 coarse cells from the coarse grid's low corner.
@@ -146,7 +147,7 @@ void main()
 #endif
 #endif
 #if SA_LEVEL0
-    part = composed((reached & 1u) != 0u ? fromFixed(level0[cell]) : none, part);
+    part = composed((reached & 1u) != 0u ? SA_PART(level0, cell) : none, part);
 #endif
 #if SA_ENCODE
     vec4 v0 = min(max(part.f0, part.b0), SA_OCTANT_SR);

@@ -14,6 +14,11 @@ struct SolidAnglePart {
     int dirHigh[4];
 };
 
+// A reader's view of the same 24 words: SA_PART_UVEC4S uvec4 per receiver, F 0-3, F 4-7, B 0-3,
+// B 4-7, dirLow, dirHigh. llvmpipe makes every storage-buffer load a loop over the SIMD lanes,
+// so 6 vector loads cost far less than 24 scalar ones (the composition 1.4x faster).
+#define SA_PART_UVEC4S 6
+
 // D's axis from its two words: the 64-bit two's complement (high, low) of the sum, where a
 // negative signed low word has borrowed 2^32 from the high word.
 float directionSum(int high, int low)

@@ -13,7 +13,7 @@
 #include "bake/cell_group.glsl"
 
 layout(std430, binding = 0) readonly buffer Fine { vec4 fine[]; };
-layout(std430, binding = 1) readonly buffer Sums { uint sums[]; };
+layout(std430, binding = 1) readonly buffer Sums { uvec4 sums[]; };  // [cell][SA_SUMS_UVEC4S]
 layout(std430, binding = 2) writeonly buffer Coarse { vec4 coarse[]; };
 layout(std430, binding = 3) buffer Sources { uint n_sources; uint sources[]; };
 // u_mode 1 also lists level 0's non-empty cells, the children it reads anyway, so level 0
@@ -38,7 +38,7 @@ void main()
         return;
     int cell = (c.z * u_coarse_res.y + c.y) * u_coarse_res.x + c.x;
     if (u_mode == 0) {
-        appendSource(cell, float(sums[12 * cell + 3]));
+        appendSource(cell, float(sums[SA_SUMS_UVEC4S * cell].w));
         return;
     }
     vec4 p = vec4(0.0), n = vec4(0.0), m = vec4(0.0);
@@ -48,8 +48,11 @@ void main()
         if (any(greaterThanEqual(f, u_fine_res)))
             continue;
         int idx = (f.z * u_fine_res.y + f.y) * u_fine_res.x + f.x;
-        LevelCell child = u_mode == 1 ? SA_FIXED_CELL(sums, idx, u_inv_fixed_scale)
-                                      : LevelCell(fine[3 * idx], fine[3 * idx + 1], fine[3 * idx + 2]);
+        LevelCell child;  // a branch, not a select, so only one of the two is read
+        if (u_mode == 1)
+            child = SA_FIXED_CELL(sums, idx, u_inv_fixed_scale);
+        else
+            child = LevelCell(fine[3 * idx], fine[3 * idx + 1], fine[3 * idx + 2]);
         if (u_mode == 1 && child.p.w > 0.0)
             sources0[atomicAdd(n_sources0, 1u)] = uint(idx);
         p += child.p * 0.25;

@@ -25,7 +25,7 @@ layout(local_size_x = 64) in;
 #define SA_FIXED_SOURCES 0   // level 0: the seeds' fixed-point sums
 #endif
 layout(std430, binding = 0) readonly buffer Level { vec4 src[]; };   // [cell][3]
-layout(std430, binding = 4) readonly buffer Sums { uint sums[]; };   // [cell][12]
+layout(std430, binding = 4) readonly buffer Sums { uvec4 sums[]; };   // [cell][SA_SUMS_UVEC4S]
 layout(std430, binding = 1) readonly buffer Offsets { ivec4 offsets[]; };
 layout(std430, binding = 2) buffer Parts { SolidAnglePart parts[]; };  // [receiver]
 layout(std430, binding = 3) readonly buffer Sources { uint n_sources; uint sources[]; };
@@ -121,27 +121,24 @@ void addPair(ivec3 j, ivec3 r, vec3 at, vec3 signedArea, vec3 bothSides, vec3 fa
     // The octant of the direction toward the source (bit set where that component is
     // positive). A source on an octant's boundary plane (within SA_TIE cells: symmetric
     // scenes put many there, and float rounding must not pick the side) is shared
-    // equally by the octants that meet there.
+    // equally by the 2^ties octants that meet there, each taking 2^-ties of it (exact). One
+    // loop over those octants serves both cases: llvmpipe runs a branch for a whole SIMD row
+    // if any lane takes it, so a separate tie branch cost every row its 8-octant loop.
     bvec3 tie = lessThan(abs(offset), vec3(SA_TIE));
     ivec3 bit = ivec3(greaterThan(w, vec3(0.0)));
-    if (!any(tie)) {
-        int oct = bit.x + 2 * bit.y + 4 * bit.z;
-        int qf = fixedPoint(f), qb = fixedPoint(b);
+    int tied = int(tie.x) + 2 * int(tie.y) + 4 * int(tie.z);
+    int home = (bit.x + 2 * bit.y + 4 * bit.z) & ~tied;
+    int ties = int(tie.x) + int(tie.y) + int(tie.z);
+    float share = ties == 0 ? 1.0 : (ties == 1 ? 0.5 : (ties == 2 ? 0.25 : 0.125));
+    int qf = fixedPoint(f * share), qb = fixedPoint(b * share);
+    for (int sub = tied;; sub = (sub - 1) & tied) {  // every subset of the tied axes
+        int oct = home | sub;
         if (qf != 0)
             atomicAdd(parts[rec].front[oct], uint(qf));
         if (qb != 0)
             atomicAdd(parts[rec].back[oct], uint(qb));
-    } else {
-        for (int oct = 0; oct < 8; ++oct) {
-            ivec3 ob = ivec3(oct & 1, (oct >> 1) & 1, oct >> 2);
-            vec3 s = mix(vec3(equal(ob, bit)), vec3(0.5), tie);
-            float share = s.x * s.y * s.z;
-            int qf = fixedPoint(f * share), qb = fixedPoint(b * share);
-            if (qf != 0)
-                atomicAdd(parts[rec].front[oct], uint(qf));
-            if (qb != 0)
-                atomicAdd(parts[rec].back[oct], uint(qb));
-        }
+        if (sub == 0)
+            break;
     }
     vec3 d = w * (0.5 * (f + b) * inversesqrt(max(r2, 1e-30)));  // w = 0: k = 0, nothing
     addDirection(rec, 0, d.x);
