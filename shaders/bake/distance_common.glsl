@@ -52,6 +52,44 @@ float pointTriangleDistance(vec3 p, vec3 a, vec3 b, vec3 c)
     return sqrt(d);
 }
 
+// Up to 8 distinct triangle ids in the order first added, in named registers (llvmpipe keeps
+// an array that each lane indexes in scratch memory). The passes that try several cells'
+// triangles collect them here and measure each once: llvmpipe runs a branch for a whole SIMD
+// row if any lane takes it, so skipping a repeat lane by lane saved nothing while a row's
+// lanes met 8 distinct triangles between them. Trying them in the order added, with the
+// strict "nearer" test, keeps the nearest-first choice the repeats would have left unchanged.
+struct TriangleSet {
+    uint t0, t1, t2, t3, t4, t5, t6, t7;
+    int count;
+};
+
+const TriangleSet NO_TRIANGLES = TriangleSet(0xFFFFFFFFu, 0xFFFFFFFFu, 0xFFFFFFFFu, 0xFFFFFFFFu,
+                                             0xFFFFFFFFu, 0xFFFFFFFFu, 0xFFFFFFFFu, 0xFFFFFFFFu, 0);
+
+void addTriangle(inout TriangleSet s, uint t)
+{
+    bool seen = t == s.t0 || t == s.t1 || t == s.t2 || t == s.t3 || t == s.t4 || t == s.t5
+                || t == s.t6 || t == s.t7;  // unused slots hold "none", which is never added
+    if (t == 0xFFFFFFFFu || seen)
+        return;
+    int k = s.count;
+    s.t0 = k == 0 ? t : s.t0;
+    s.t1 = k == 1 ? t : s.t1;
+    s.t2 = k == 2 ? t : s.t2;
+    s.t3 = k == 3 ? t : s.t3;
+    s.t4 = k == 4 ? t : s.t4;
+    s.t5 = k == 5 ? t : s.t5;
+    s.t6 = k == 6 ? t : s.t6;
+    s.t7 = k == 7 ? t : s.t7;
+    s.count = k + 1;
+}
+
+uint triangleAt(TriangleSet s, int k)
+{
+    return k == 0 ? s.t0 : k == 1 ? s.t1 : k == 2 ? s.t2 : k == 3 ? s.t3
+         : k == 4 ? s.t4 : k == 5 ? s.t5 : k == 6 ? s.t6 : s.t7;
+}
+
 // Triangles in metric units: three vec4 corners (w unused) per triangle.
 struct MetricTriangle { vec4 a; vec4 b; vec4 c; };
 

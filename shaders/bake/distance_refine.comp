@@ -21,18 +21,20 @@ void main()
     if (any(greaterThanEqual(p, u_res)))
         return;
     vec3 centre = (vec3(p) + 0.5) * u_metric;
-    float best = 1.0 / 0.0;
-    uint bestTri = 0xFFFFFFFFu;
     // aogpu.reference.distance.REFINE_CELLS: the cell itself, then -x, +x, -y, +y, -z, +z.
     const ivec3 cells[7] = ivec3[7](ivec3(0), ivec3(-1, 0, 0), ivec3(1, 0, 0), ivec3(0, -1, 0),
                                     ivec3(0, 1, 0), ivec3(0, 0, -1), ivec3(0, 0, 1));
+    TriangleSet tried = NO_TRIANGLES;
     for (int i = 0; i < 7; ++i) {
         ivec3 n = p + cells[i];
         if (any(lessThan(n, ivec3(0))) || any(greaterThanEqual(n, u_res)))
             continue;
-        uint t = bestTriangle[indexOfCell(n, u_res)];
-        if (t == 0xFFFFFFFFu || t == bestTri)
-            continue;  // a triangle already tried can't be strictly nearer
+        addTriangle(tried, bestTriangle[indexOfCell(n, u_res)]);
+    }
+    float best = 1.0 / 0.0;
+    uint bestTri = 0xFFFFFFFFu;
+    for (int k = 0; k < tried.count; ++k) {
+        uint t = triangleAt(tried, k);
         MetricTriangle m = metricTriangle(t);
         float d = pointTriangleDistance(centre, m.a.xyz, m.b.xyz, m.c.xyz);
         if (d < best) {

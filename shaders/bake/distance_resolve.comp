@@ -23,8 +23,7 @@ void main()
     vec3 centre = (vec3(p) + 0.5) * u_metric;
     int best = -1;
     float bestCost = 1.0 / 0.0;
-    uint bestTri = 0xFFFFFFFFu;
-    float bestDistance = 1.0 / 0.0;
+    TriangleSet seeds = NO_TRIANGLES;
     for (int o = 0; o < 8; ++o) {
         int q = imageLoad(u_nearest, octantTexel(o, p)).x;
         if (q < 0)
@@ -35,9 +34,13 @@ void main()
             best = q;
             bestCost = cost;
         }
-        uint t = seedTriangle[indexOfCell(qc, u_res)];
-        if (t == 0xFFFFFFFFu || t == bestTri)
-            continue;  // none (cannot happen: the seed pass meets the covered cells), or tried
+        // none cannot happen (the seed pass meets the covered cells); the set drops it
+        addTriangle(seeds, seedTriangle[indexOfCell(qc, u_res)]);
+    }
+    uint bestTri = 0xFFFFFFFFu;
+    float bestDistance = 1.0 / 0.0;
+    for (int k = 0; k < seeds.count; ++k) {
+        uint t = triangleAt(seeds, k);
         MetricTriangle m = metricTriangle(t);
         float d = pointTriangleDistance(centre, m.a.xyz, m.b.xyz, m.c.xyz);
         if (d < bestDistance) {
