@@ -337,6 +337,17 @@ def cmd_bench_stages(args: argparse.Namespace) -> int:
                      propagations=args.propagation, raycast_rays=args.raycast))
     return 0
 
+def cmd_bench_passes(args: argparse.Namespace) -> int:
+    from .bench.passes import main as bench_main
+
+    meshes = _bench_meshes(args.meshes, False)
+    if args.repeats < 1:
+        raise GridError(f"--repeats must be at least 1, got {args.repeats}")
+    print(bench_main(meshes, args.resolutions, args.repeats, args.propagation, args.distance_field,
+                     args.backend))
+    return 0
+
+
 def cmd_bench_distance(args: argparse.Namespace) -> int:
     from .bench.distance import main as bench_main
 
@@ -525,6 +536,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("-r", "--resolutions", type=int, nargs="+", default=[32, 64])
     p.add_argument("-n", "--repeats", type=int, default=5)
     p.set_defaults(func=cmd_bench_distance)
+    p = bench_sub.add_parser("passes", help="time per compute pass of a bake (glFinish around each dispatch)")
+    p.add_argument("meshes", nargs="*", help="mesh files (default: ../shared/meshes)")
+    p.add_argument("-r", "--resolutions", type=int, nargs="+", default=[32, 64])
+    p.add_argument("-n", "--repeats", type=int, default=5, help="timed bakes after one warm-up (default 5)")
+    p.add_argument("--propagation", choices=["sweep", "solid-angle"], default="sweep")
+    p.add_argument("--distance-field", action="store_true", help="bake the distance field too")
+    p.set_defaults(func=cmd_bench_passes)
     p = bench_sub.add_parser("speed", help="stages, dispatch strategies, scaling, skips and cold start")
     p.add_argument("meshes", nargs="*", help="mesh files (default: ../shared/meshes)")
     p.add_argument("--quick", action="store_true", help="small smoke run (under a minute)")

@@ -55,3 +55,35 @@ def test_raycast_table_columns_line_up_with_or_without_the_sweep():
         lines = format_raycast_table([{"mesh": "m", "res": 8, "bakes": bakes, "raycast": 100.0}], 4).splitlines()
         assert len({line.count("|") for line in lines}) == 1, lines
     assert "| solid-angle / sweep |" in lines[0] and "| 2.0× |" in lines[2]
+
+
+def test_bench_passes_names_each_program_and_restores_the_context(ctx):
+    import numpy as np
+
+    import aogpu
+    from aogpu.bench.passes import profile, timed_passes
+
+    times = profile(mesh_path("spot"), 8, ctx, repeats=2, propagation="solid-angle")
+    labels = list(times)
+    assert labels[-1] == "bake() call" and all(len(v) == 2 for v in times.values())
+    for shader in ("solid_angle_seeds.comp[AO_TWO_SIDED=0,SA_SEED_PASS=1]", "solid_angle_pool.comp"):
+        assert shader in labels, labels
+    assert any(label.startswith("solid_angle_compose.comp[") and "SA_ENCODE=1" in label for label in labels)
+    # The sums per bake are the dispatches' alone: each below the whole call's time.
+    assert all(max(times[label]) <= max(times["bake() call"]) for label in labels)
+    sink = {}
+    with timed_passes(ctx, sink):
+        timed = aogpu.bake(mesh_path("spot"), 8, context=ctx, distance=True)
+    assert "compute" not in vars(ctx)  # the wrapper is gone: the class's method again
+    assert any(label.startswith("distance_refine.comp") for label in sink)
+    plain = aogpu.bake(mesh_path("spot"), 8, context=ctx, distance=True)
+    np.testing.assert_array_equal(timed.data, plain.data)
+    np.testing.assert_array_equal(timed.distance, plain.distance)
+
+
+def test_bench_passes_through_the_cli():
+    r = run("bench", "passes", mesh_path("teapot"), "-r", "8", "-n", "1", "--propagation", "solid-angle")
+    assert r.returncode == 0, r.stderr
+    assert "GL_RENDERER:" in r.stdout and "### teapot 8³" in r.stdout and "| bake() call |" in r.stdout
+    r = run("bench", "passes", mesh_path("teapot"), "-n", "0")
+    assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1 and "--repeats" in r.stderr
