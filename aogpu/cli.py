@@ -596,7 +596,8 @@ def cmd_view(args: argparse.Namespace) -> int:
     from .viewer.app import run
 
     return run(args.meshes, size=args.size, window=args.window, up=args.up, resolution=args.resolution,
-               screenshot_dir=args.screenshots, frames=args.frames, log=args.log, help_on=not args.no_help)
+               screenshot_dir=args.screenshots, frames=args.frames, log=args.log, help_on=not args.no_help,
+               propagation=args.propagation)
 
 
 def _view_resolution(text: str) -> int:
@@ -625,6 +626,8 @@ def _add_view_command(sub) -> None:
     p.add_argument("--up", choices=("auto",) + UP_AXES, default="auto", help="mesh axis that points up (default auto)")
     p.add_argument("-r", "--resolution", type=_view_resolution, default=32,
                    help="start resolution, one of those the 1-4 keys choose (default 32)")
+    p.add_argument("--propagation", choices=["sweep", "solid-angle"], default="sweep",
+                   help="start propagation, which the I key switches (default sweep)")
     p.add_argument("--screenshots", default=".", metavar="DIR", help="folder the P key writes PNGs to (default .)")
     p.add_argument("--frames", type=int, default=0, help="quit after this many frames (default 0: when closed)")
     p.add_argument("--log", default=None, metavar="JSONL", help="write one JSON line per frame (timings)")

@@ -234,9 +234,11 @@ class BakeOptions:
         return settings
 
     def describe(self) -> str:
-        """One short line, e.g. ``32^3 scaled one-sided vox:auto sweep:auto``."""
+        """One short line, e.g. ``32^3 scaled one-sided vox:auto sweep:auto``; under the
+        solid-angle propagation, which has no combine function, ``32^3 solid-angle ...``."""
         sides = "two-sided" if self.two_sided else "one-sided"
-        return (f"{describe_resolution(self.resolution)} {self.combine} {sides} "
+        spread = self.combine if self.propagation == "sweep" else self.propagation
+        return (f"{describe_resolution(self.resolution)} {spread} {sides} "
                 f"vox:{self.voxelize_method or 'auto'} sweep:{self.sweep_method or 'auto'}")
 
     # -- command line -------------------------------------------------------------------------

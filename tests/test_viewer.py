@@ -466,3 +466,63 @@ def test_shadow_key_rebakes_with_distance_and_matches_the_offscreen_renderer(vie
         s.settings = original
         s.process()
         assert not s.needs_bake
+
+
+def test_propagation_key_switches_the_bakes_and_skips_the_octant_slice():
+    calls: list = []
+    s = ViewerState(fake_baker(calls), clock=FakeClock())
+    s.load_mesh(mesh_path("teapot"))
+    s.set_slice_mode("octant")
+    s.process()
+    assert calls[-1][2] is True                           # the sweep keeps its octants
+    s.cycle_propagation()
+    assert s.settings.propagation == "solid-angle" and s.needs_bake
+    assert s.slice_mode == "W"                            # no octants to slice any more
+    assert "solid-angle" in s.settings.describe()
+    s.process()
+    assert calls[-1][1].propagation == "solid-angle" and calls[-1][2] is False
+    with pytest.raises(SceneError, match="no swept octants"):
+        s.set_slice_mode("octant")
+    seen = []
+    for _ in range(6):
+        s.cycle_slice()
+        seen.append(s.slice_mode)
+    assert "octant" not in seen and {"off", "W", "direction"} <= set(seen)
+    assert not s.needs_bake                               # slices alone bake nothing
+    s.cycle_propagation()
+    assert s.settings.propagation == "sweep" and s.needs_bake
+    s.set_slice_mode("octant")                            # the sweep's again
+    assert any(k == "I" for k, _ in KEY_HELP)
+
+
+def test_solid_angle_bakes_reach_the_frame_as_the_offscreen_renderer_draws_them(viewer, ctx, plant_state):
+    s = plant_state
+    original = s.settings
+    swept = _frame(viewer, s)
+    try:
+        s.cycle_propagation()
+        s.process()
+        assert all(o.volume.settings.get("propagation") == "solid-angle" for o in s.objects)
+        frame = _frame(viewer, s)
+        ref = _offscreen(ctx, s)
+    finally:  # the module's other tests share this state: bake it as it was
+        s.settings = original
+        s.process()
+        assert not s.needs_bake
+    assert np.abs(frame.astype(int) - ref.astype(int)).max() <= 1
+    # The solid angle darkens the ground under and beside the plant more than the sweep does.
+    assert (swept.astype(int) - frame.astype(int)).sum() > 0
+    assert ((swept.astype(int) - frame.astype(int)).sum(axis=2) > 6).mean() > 0.005
+
+
+def test_cli_view_starts_with_the_propagation_asked_for(tmp_path):
+    pytest.importorskip("moderngl_window")
+    import json
+
+    from aogpu.cli import main
+
+    log = tmp_path / "frames.jsonl"
+    assert main(["view", str(mesh_path("teapot")), "--window", "headless", "--size", "160x120",
+                 "--frames", "2", "--log", str(log), "-r", "16", "--propagation", "solid-angle"]) == 0
+    first = json.loads(log.read_text().splitlines()[0])
+    assert first["settings"].startswith("16^3 solid-angle")

@@ -112,7 +112,8 @@ class KeyMap:
             keys.M: s.toggle_slice_motion,
             keys.NUMBER_1: lambda: s.set_resolution(16), keys.NUMBER_2: lambda: s.set_resolution(32),
             keys.NUMBER_3: lambda: s.set_resolution(64), keys.NUMBER_4: lambda: s.set_resolution(128),
-            keys.C: s.cycle_combine, keys.D: s.toggle_two_sided, keys.G: s.cycle_voxelize_method,
+            keys.C: s.cycle_combine, keys.D: s.toggle_two_sided, keys.I: s.cycle_propagation,
+            keys.G: s.cycle_voxelize_method,
             keys.W: s.cycle_sweep_method, keys.ENTER: s.rebake,
             keys.L: s.load_next_mesh, keys.DELETE: s.remove_selected,
             keys.P: s.request_screenshot, keys.F: s.frame_all, keys.R: s.reset_camera,
@@ -187,15 +188,19 @@ def open_window(kind: str, size: tuple[int, int], vsync: bool = False):
 
 def run(meshes: Sequence[str], size: tuple[int, int] = (1280, 720), window: str = "pyglet",
         up: str = "auto", resolution: int = 32, screenshot_dir: str | Path = ".",
-        frames: int = 0, log: Optional[str | Path] = None, help_on: bool = True) -> int:
+        frames: int = 0, log: Optional[str | Path] = None, help_on: bool = True,
+        propagation: str = "sweep") -> int:
     """Open the viewer on ``meshes`` and run until the window closes (or ``frames`` frames
     have been drawn, when > 0). ``log`` writes one JSON line per frame (frame time, AO,
-    bake-to-screen latency when a change reached the screen)."""
+    bake-to-screen latency when a change reached the screen). ``propagation`` is the
+    bakes' first (the I key switches it)."""
     wnd = open_window(window, size)
     ctx = Context.wrap(wnd.ctx)
     state = ViewerState(make_baker(ctx), make_coverage(ctx))
     state.show_help = help_on
     state.set_resolution(resolution)
+    if propagation != state.settings.propagation:
+        state.cycle_propagation()
     for m in meshes:
         state.load_mesh(m, up=up)
     folder = Path(screenshot_dir)

@@ -18,7 +18,7 @@ from typing import Callable, Optional, Sequence
 import numpy as np
 
 from ..errors import AogpuError, SceneError
-from ..grid import COMBINE_MODES, SWEEP_METHODS, VOXELIZE_METHODS, Grid
+from ..grid import COMBINE_MODES, PROPAGATIONS, SWEEP_METHODS, VOXELIZE_METHODS, Grid
 from ..mesh import Mesh, load_mesh
 from ..options import BakeOptions
 from ..render.geometry import choose_up
@@ -278,12 +278,23 @@ class ViewerState:
     def set_slice_mode(self, mode: str) -> None:
         if mode not in SLICE_MODES:
             raise SceneError(f"slice mode must be one of {', '.join(SLICE_MODES)}, not {mode!r}")
+        if mode == "octant" and not self.has_octants:
+            raise SceneError("the solid-angle propagation keeps no swept octants to slice; "
+                             "switch to the sweep (I) for the octant slice")
         self.slice_mode = mode
         if mode == "octant":
             self._request_octants()
 
     def cycle_slice(self) -> None:
-        self.set_slice_mode(SLICE_MODES[(SLICE_MODES.index(self.slice_mode) + 1) % len(SLICE_MODES)])
+        """The next slice mode, past the octant slice when the volumes have no octants."""
+        modes = SLICE_MODES if self.has_octants else tuple(m for m in SLICE_MODES if m != "octant")
+        at = modes.index(self.slice_mode) if self.slice_mode in modes else 0
+        self.set_slice_mode(modes[(at + 1) % len(modes)])
+
+    @property
+    def has_octants(self) -> bool:
+        """Whether bakes with the current settings can keep their swept octants (the sweep's)."""
+        return self.settings.propagation == "sweep"
 
     def cycle_slice_axis(self) -> None:
         self.slice_axis = SLICE_AXES[(SLICE_AXES.index(self.slice_axis) + 1) % len(SLICE_AXES)]
@@ -322,6 +333,15 @@ class ViewerState:
     def cycle_combine(self) -> None:
         self.set_combine(COMBINE_MODES[(COMBINE_MODES.index(self.settings.combine) + 1) % len(COMBINE_MODES)])
 
+    def cycle_propagation(self) -> None:
+        """Sweep or solid angle (``BakeOptions.propagation``); leaving the sweep leaves the
+        octant slice, which only the sweep's volumes have, for the W slice."""
+        options = PROPAGATIONS
+        nxt = options[(options.index(self.settings.propagation) + 1) % len(options)]
+        if nxt != "sweep" and self.slice_mode == "octant":
+            self.slice_mode = "W"
+        self._change(propagation=nxt)
+
     def toggle_two_sided(self) -> None:
         self._change(two_sided=not self.settings.two_sided)
 
@@ -355,7 +375,7 @@ class ViewerState:
         """Objects whose volume does not match the settings (or lacks what the view needs)."""
         out = []
         for i, obj in enumerate(self.objects):
-            need_octants = self.slice_mode == "octant"
+            need_octants = self.slice_mode == "octant" and self.has_octants
             if obj.failed == self.settings:
                 continue
             if (obj.volume is None or obj.baked != self.settings
@@ -377,7 +397,7 @@ class ViewerState:
         for i in self.pending():
             obj = self.objects[i]
             try:
-                keep = self.slice_mode == "octant"
+                keep = self.slice_mode == "octant" and self.has_octants
                 if obj.volume is None or obj.baked != self.settings or (keep and obj.volume.octants is None):
                     volume = self.baker(obj.mesh, self.settings, keep)
                     obj.volume, obj.baked, obj.coverage = volume, self.settings, None
@@ -590,6 +610,7 @@ KEY_HELP = (
     (", . / M", "move slice / slice moves by itself"),
     ("1 2 3 4", "resolution 16 32 64 128 (re-bakes)"),
     ("C / D", "next combine function / two-sided"),
+    ("I", "propagation: the diagonal sweep or the solid angle (sees along the axes: contact shadows)"),
     ("G / W / Enter", "voxelise method / sweep method / bake again"),
     ("L / Delete / drop a file", "load next mesh in folder / remove selected / load it"),
     ("P / F / R", "screenshot / frame all / reset camera"),
