@@ -220,6 +220,19 @@ def test_cli_render_writes_the_figure(tmp_path, capsys):
     assert image.size[1] == 72 and image.size[0] >= 5 * 96
 
 
+def test_cli_render_bakes_with_the_propagation_asked_for(tmp_path, capsys):
+    images = {}
+    for propagation in ("sweep", "solid-angle"):
+        out = tmp_path / f"{propagation}.png"
+        assert main(["render", str(mesh_path("plant2")), "-o", str(out), "-r", "16", "--size", "96x72",
+                     "--no-labels", "--propagation", propagation]) == 0
+        images[propagation] = np.asarray(Image.open(out).convert("RGB")).astype(int)
+    capsys.readouterr()
+    # The same figure but for the volume: the solid angle's AO differs from the sweep's.
+    assert images["sweep"].shape == images["solid-angle"].shape
+    assert np.abs(images["sweep"] - images["solid-angle"]).max() > 8
+
+
 def test_cli_render_reuses_a_saved_volume(tmp_path, capsys):
     vol = tmp_path / "teapot.npz"
     assert main(["bake", str(mesh_path("teapot")), "-r", "16", "-o", str(vol)]) == 0
