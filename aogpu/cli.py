@@ -337,6 +337,7 @@ def cmd_bench_stages(args: argparse.Namespace) -> int:
                      propagations=args.propagation, raycast_rays=args.raycast))
     return 0
 
+
 def cmd_bench_passes(args: argparse.Namespace) -> int:
     from .bench.passes import main as bench_main
 

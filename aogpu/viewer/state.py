@@ -336,8 +336,7 @@ class ViewerState:
     def cycle_propagation(self) -> None:
         """Sweep or solid angle (``BakeOptions.propagation``); leaving the sweep leaves the
         octant slice, which only the sweep's volumes have, for the W slice."""
-        options = PROPAGATIONS
-        nxt = options[(options.index(self.settings.propagation) + 1) % len(options)]
+        nxt = PROPAGATIONS[(PROPAGATIONS.index(self.settings.propagation) + 1) % len(PROPAGATIONS)]
         if nxt != "sweep" and self.slice_mode == "octant":
             self.slice_mode = "W"
         self._change(propagation=nxt)
@@ -610,7 +609,7 @@ KEY_HELP = (
     (", . / M", "move slice / slice moves by itself"),
     ("1 2 3 4", "resolution 16 32 64 128 (re-bakes)"),
     ("C / D", "next combine function / two-sided"),
-    ("I", "propagation: the diagonal sweep or the solid angle (sees along the axes: contact shadows)"),
+    ("I", "propagation: sweep / solid angle (re-bakes; contact shadows)"),
     ("G / W / Enter", "voxelise method / sweep method / bake again"),
     ("L / Delete / drop a file", "load next mesh in folder / remove selected / load it"),
     ("P / F / R", "screenshot / frame all / reset camera"),

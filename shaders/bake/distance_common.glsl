@@ -56,8 +56,9 @@ float pointTriangleDistance(vec3 p, vec3 a, vec3 b, vec3 c)
 // an array that each lane indexes in scratch memory). The passes that try several cells'
 // triangles collect them here and measure each once: llvmpipe runs a branch for a whole SIMD
 // row if any lane takes it, so skipping a repeat lane by lane saved nothing while a row's
-// lanes met 8 distinct triangles between them. Trying them in the order added, with the
-// strict "nearer" test, keeps the nearest-first choice the repeats would have left unchanged.
+// lanes met 8 distinct triangles between them. Trying them in the order first met, with the
+// strict "nearer" test, picks what trying every one did: a repeat is never strictly nearer
+// than the best so far.
 struct TriangleSet {
     uint t0, t1, t2, t3, t4, t5, t6, t7;
     int count;

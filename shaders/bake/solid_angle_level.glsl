@@ -1,7 +1,7 @@
 // Solid-angle propagation: a pyramid cell as 3 vec4, (P+ xyz, A), (P- xyz, 0),
 // (A * centroid xyz, 0), read from level 0's fixed-point sums (solid_angle_seeds.comp, 12
-// uint per cell, read as 3 uvec4) or from a coarser level's floats. Level 0 stays in fixed point: only its
-// few non-empty cells are ever read as floats (by the pool and the scatter).
+// uint per cell, read as 3 uvec4) or from a coarser level's floats. Level 0 stays in fixed
+// point: only its few non-empty cells are ever read as floats (by the pool and the scatter).
 struct LevelCell {
     vec4 p, n, m;
 };
