@@ -8,8 +8,7 @@
 // sources nearly cancel, a small D's direction still matters, and 32-bit sums moved it by up
 // to 1e-4 in D_hat * W. Integer sums are the same in any order.
 struct SolidAnglePart {
-    uint front[8];
-    uint back[8];
+    uint facing[16];  // F per octant (0-7), then B (8-15): one index picks either
     int dirLow[4];    // xyz, unused w
     int dirHigh[4];
 };

@@ -131,12 +131,18 @@ void addPair(ivec3 j, ivec3 r, vec3 at, vec3 signedArea, vec3 bothSides, vec3 fa
     int ties = int(tie.x) + int(tie.y) + int(tie.z);
     float share = ties == 0 ? 1.0 : (ties == 1 ? 0.5 : (ties == 2 ? 0.25 : 0.125));
     int qf = fixedPoint(f * share), qb = fixedPoint(b * share);
+    // Most sources show the receiver one side only (F or B is 0): one atomic at the index of
+    // the side that is not, and a second only where both are (two-sided content in a cell),
+    // so a SIMD row pays one atomic where its lanes' sides differ, not two.
+    bool both = qf != 0 && qb != 0;
+    int side = qf != 0 ? 0 : 8;
+    uint first = uint(qf != 0 ? qf : qb);
     for (int sub = tied;; sub = (sub - 1) & tied) {  // every subset of the tied axes
         int oct = home | sub;
-        if (qf != 0)
-            atomicAdd(parts[rec].front[oct], uint(qf));
-        if (qb != 0)
-            atomicAdd(parts[rec].back[oct], uint(qb));
+        if (first != 0u)
+            atomicAdd(parts[rec].facing[side + oct], first);
+        if (both)
+            atomicAdd(parts[rec].facing[8 + oct], uint(qb));
         if (sub == 0)
             break;
     }
