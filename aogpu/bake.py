@@ -208,10 +208,7 @@ def _run_stages(ctx: Context, grid: Grid, m: Mesh, methods: tuple[str, str], opt
                 columns = mesh_gpu if mesh_gpu.method == "columns" else upload(ctx, grid, m, "columns")
                 if columns is not mesh_gpu:
                     resources.append(columns)
-                extra = upload_distance(ctx, grid, m, closed)
-                resources.append(extra)
-                result = distance(ctx, grid, columns, coverage.covered, extra, methods[1])
-                resources.append(result)
+                result = _run_distance(ctx, grid, m, columns, coverage, closed, methods[1], resources)
         with _stage(ctx, timings, "encode"):
             texture = encode_to_buffer(ctx, grid, swept)  # read back only: no 3D texture needed
             resources.append(texture)
@@ -223,6 +220,17 @@ def _run_stages(ctx: Context, grid: Grid, m: Mesh, methods: tuple[str, str], opt
         for r in resources:
             r.release()
     return data, octants, field
+
+
+def _run_distance(ctx: Context, grid: Grid, m: Mesh, columns, coverage, closed: bool, method: str,
+                  resources: list):
+    """The distance passes on the voxeliser's ``"columns"`` upload and its coverage, both
+    propagations' ``distance`` stage; what it makes joins ``resources`` (the caller frees)."""
+    extra = upload_distance(ctx, grid, m, closed)
+    resources.append(extra)
+    result = distance(ctx, grid, columns, coverage.covered, extra, method)
+    resources.append(result)
+    return result
 
 
 def _run_solid_angle(ctx: Context, grid: Grid, m: Mesh, two_sided: bool, timings: dict,
@@ -249,10 +257,7 @@ def _run_solid_angle(ctx: Context, grid: Grid, m: Mesh, two_sided: bool, timings
             with _stage(ctx, timings, DISTANCE_STAGE):
                 coverage = voxelize(ctx, grid, mesh_gpu, two_sided)
                 resources.append(coverage)
-                extra = upload_distance(ctx, grid, m, closed)
-                resources.append(extra)
-                result = distance(ctx, grid, mesh_gpu, coverage.covered, extra, distance_method)
-                resources.append(result)
+                result = _run_distance(ctx, grid, m, mesh_gpu, coverage, closed, distance_method, resources)
         timings["encode"] = 0.0
         with _stage(ctx, timings, "readback"):
             data = read_volume(grid, texture)

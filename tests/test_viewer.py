@@ -3,6 +3,8 @@ headless (EGL) window compared with the offscreen renderer's image of the same s
 
 from __future__ import annotations
 
+from contextlib import contextmanager
+
 import numpy as np
 import pytest
 from PIL import Image, ImageDraw, ImageFilter
@@ -260,6 +262,18 @@ def _box_mask(state, dilate: int = 3) -> np.ndarray:
     return np.asarray(img) > 0
 
 
+@contextmanager
+def baked_back(s):
+    """The module's tests share ``plant_state``: after the block, bake it as it was."""
+    original = s.settings
+    try:
+        yield
+    finally:
+        s.settings = original
+        s.process()
+        assert not s.needs_bake
+
+
 @pytest.fixture(scope="module")
 def plant_state(viewer):
     _, _, _, baker, coverage = viewer
@@ -440,9 +454,8 @@ def test_bounce_key_matches_the_offscreen_renderer_and_changes_the_frame(viewer,
 
 def test_shadow_key_rebakes_with_distance_and_matches_the_offscreen_renderer(viewer, ctx, plant_state):
     s = plant_state
-    original = s.settings
     without = _frame(viewer, s)
-    try:
+    with baked_back(s):
         s.toggle_shadows()
         try:
             assert s.needs_bake and s.settings.distance    # the fields come from a bake
@@ -462,10 +475,6 @@ def test_shadow_key_rebakes_with_distance_and_matches_the_offscreen_renderer(vie
         assert darker.mean() > 0.002                         # the plant's shadow on the ground
         assert (frame.astype(int) <= without.astype(int) + 1).all()   # a shadow only takes light away
         assert any(k == "U" for k, _ in KEY_HELP)
-    finally:  # the module's other tests share this state: bake it as it was
-        s.settings = original
-        s.process()
-        assert not s.needs_bake
 
 
 def test_propagation_key_switches_the_bakes_and_skips_the_octant_slice():
@@ -497,18 +506,13 @@ def test_propagation_key_switches_the_bakes_and_skips_the_octant_slice():
 
 def test_solid_angle_bakes_reach_the_frame_as_the_offscreen_renderer_draws_them(viewer, ctx, plant_state):
     s = plant_state
-    original = s.settings
     swept = _frame(viewer, s)
-    try:
+    with baked_back(s):
         s.cycle_propagation()
         s.process()
         assert all(o.volume.settings.get("propagation") == "solid-angle" for o in s.objects)
         frame = _frame(viewer, s)
         ref = _offscreen(ctx, s)
-    finally:  # the module's other tests share this state: bake it as it was
-        s.settings = original
-        s.process()
-        assert not s.needs_bake
     assert np.abs(frame.astype(int) - ref.astype(int)).max() <= 1
     # The solid angle darkens the ground under and beside the plant more than the sweep does.
     assert (swept.astype(int) - frame.astype(int)).sum() > 0
