@@ -83,6 +83,26 @@ def level_shapes(shape: tuple[int, int, int]) -> list[tuple[int, int, int]]:
     return shapes
 
 
+#: The two fades of a level's band (:func:`band_weight`): below NEAR its weight rises from the
+#: level below (``1 - phi(2 rho)``, nonzero from FAR/4), from NEAR on it falls to the level above
+#: (``phi(rho)``). With FAR = 2 NEAR they meet at NEAR, and the outer fade of one level and the
+#: inner fade of the next weigh the same surfaces with weights that sum to one: a distance
+#: *zone*, which the prototype composition ``"zones"`` (:func:`aogpu.reference.propagate.propagate`)
+#: sums before it composes.
+FADES = ("inner", "outer")
+
+
+def fade_mask(rho: np.ndarray, fade: str) -> np.ndarray:
+    """1.0 where a source ``rho`` cells (of its level) away lies in the band's ``fade``
+    (:data:`FADES`, or ``"whole"``: everywhere), else 0.0."""
+    rho = np.asarray(rho, dtype=np.float64)
+    if fade == "whole":
+        return np.ones_like(rho)
+    if fade not in FADES:
+        raise ValueError(f"fade must be 'whole' or one of {', '.join(FADES)}, not {fade!r}")
+    return (rho < NEAR if fade == "inner" else rho >= NEAR).astype(np.float64)
+
+
 def band_weight(rho: np.ndarray, kind: str) -> np.ndarray:
     """Weight of a source ``rho`` cells (of the source's level) away: ``kind`` is ``"first"``
     (level 0), ``"middle"`` or ``"top"``. ``phi`` falls smoothly from 1 at NEAR to 0 at FAR;

@@ -113,9 +113,11 @@ def test_methods_picks_labels_and_the_numpy_prototype(tmp_path, monkeypatch, sha
 def test_plate_rows_bake_a_prototype_on_the_cpu(monkeypatch):
     # Two of the sixteen cases (each is a numpy bake of seconds), no GPU context.
     monkeypatch.setattr(plate, "plate_cases", lambda: [plate.plate_case("above", h) for h in (0.5, 2.0)])
-    rows = run_plate(None, [16], {"solid-angle-tensor": PROTOTYPES[0].params})
-    assert [(r["method"], r["height"]) for r in rows] == [("solid-angle-tensor", 0.5), ("solid-angle-tensor", 2.0)]
-    assert rows[0]["estimate"] > rows[1]["estimate"] > 0.0
+    # Every prototype goes to the numpy reference (a GPU bake would need the context).
+    rows = run_plate(None, [16], {m.name: m.params for m in PROTOTYPES})
+    assert [(r["method"], r["height"]) for r in rows] == [(m.name, h) for m in PROTOTYPES for h in (0.5, 2.0)]
+    for first, second in zip(rows[::2], rows[1::2]):
+        assert first["estimate"] > second["estimate"] > 0.0
 
 
 def test_plate_phases_move_the_grid_and_report_the_range(monkeypatch, capsys):

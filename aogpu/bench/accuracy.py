@@ -123,8 +123,16 @@ STRONG_BASELINE = "raycast-64@n1"
 SOLID_ANGLE = Method("solid-angle", "sweep", {"propagation": "solid-angle"})
 
 #: Numpy-only prototypes, run only when asked for by name (``--methods``): the solid-angle
-#: propagation with the area-tensor summary (:mod:`aogpu.reference.propagate_tensor`).
-PROTOTYPES = [Method("solid-angle-tensor", "reference", {"propagation": "solid-angle", "summary": "tensor"})]
+#: propagation with the area-tensor summary (:mod:`aogpu.reference.propagate_tensor`), with
+#: the levels composed by distance zone (``composition="zones"``,
+#: :func:`aogpu.reference.propagate.propagate`), and both.
+PROTOTYPES = [Method("solid-angle-tensor", "reference", {"propagation": "solid-angle", "summary": "tensor"}),
+              Method("solid-angle-zones", "reference", {"propagation": "solid-angle", "composition": "zones"}),
+              Method("solid-angle-tensor-zones", "reference",
+                     {"propagation": "solid-angle", "summary": "tensor", "composition": "zones"})]
+
+#: Bake parameters only the numpy reference has (:func:`aogpu.reference.bake`).
+REFERENCE_ONLY = ("summary", "composition")
 
 #: Methods of the plate test (:mod:`aogpu.bench.plate`), by label: the default, Willmott's
 #: published sweep and the solid-angle propagation.
@@ -453,7 +461,7 @@ def run_plate(ctx, resolutions: Sequence[int], methods: Optional[dict] = None, p
     from .plate import plate_rows
 
     def bake_fn(vertices, faces, res, bounds, **params):
-        if "summary" in params:  # a numpy-only prototype (PROTOTYPES)
+        if any(k in params for k in REFERENCE_ONLY):  # a numpy-only prototype (PROTOTYPES)
             return reference_bake((vertices, faces), res, bounds=bounds, **params)
         return bake((vertices, faces), res, bounds=bounds, context=ctx, **params)
 

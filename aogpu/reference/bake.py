@@ -30,18 +30,23 @@ SUMMARIES = ("axes", "tensor")
 
 
 def bake(mesh: MeshSource, options: Union[BakeOptions, Resolution, None] = None, *, summary: str = "axes",
-         **overrides: Any) -> AOVolume:
+         composition: str = "bands", **overrides: Any) -> AOVolume:
     """Same arguments and result type as :func:`aogpu.bake`, computed in float64 numpy.
 
     The voxeliser sees the same float32 grid-space vertices as the GPU. ``speed`` and
     ``limit`` options (layouts, skipping, memory budget) do not apply to it. ``summary``
-    (one of :data:`SUMMARIES`) applies to ``propagation="solid-angle"`` only.
+    (one of :data:`SUMMARIES`) and ``composition`` (one of
+    :data:`~aogpu.reference.propagate.COMPOSITIONS`) apply to ``propagation="solid-angle"`` only;
+    the GPU bakes ``"axes"`` and ``"bands"``.
     """
     if summary not in SUMMARIES:
         raise GridError(f"summary must be one of {', '.join(SUMMARIES)}, not {summary!r}")
+    if composition not in solid_angle.COMPOSITIONS:
+        raise GridError(f"composition must be one of {', '.join(solid_angle.COMPOSITIONS)}, not {composition!r}")
     opts = BakeOptions.resolve(options, **overrides)
-    if summary != "axes" and opts.propagation != "solid-angle":
-        raise GridError(f"summary={summary!r} is a solid-angle propagation's; pass propagation='solid-angle'")
+    for name, value, default in (("summary", summary, "axes"), ("composition", composition, "bands")):
+        if value != default and opts.propagation != "solid-angle":
+            raise GridError(f"{name}={value!r} is a solid-angle propagation's; pass propagation='solid-angle'")
     m = load_mesh(mesh)
     grid = opts.grid(m)
     timings = {}
@@ -51,12 +56,14 @@ def bake(mesh: MeshSource, options: Union[BakeOptions, Resolution, None] = None,
         t0 = time.perf_counter()
         seeds = seeds_of(grid, grid_vertices(grid, m), m.faces, opts.two_sided)
         t1 = time.perf_counter()
-        data = solid_angle.encode(propagate_of(seeds, grid.cell_size))
+        data = solid_angle.encode(propagate_of(seeds, grid.cell_size, composition=composition))
         t2 = time.perf_counter()
         timings.update(voxelize=t1 - t0, sweep=t2 - t1, encode=0.0, total=t2 - t0)
         settings = opts.metadata(m, "reference")
         if summary != "axes":
             settings["summary"] = summary
+        if composition != "bands":
+            settings["composition"] = composition
         return AOVolume(data=data.astype(np.float32), bounds=grid.bounds.copy(),
                         settings=settings, octants=None, timings=timings)
     t0 = time.perf_counter()

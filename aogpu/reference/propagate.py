@@ -8,7 +8,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..grid import DIRECTION_EPSILON, Grid
-from ..solid_angle import OCTANT_SR, REG, TIE, band_weight, cell_faces, level_shapes, tap_table, top_taps
+from ..solid_angle import OCTANT_SR, REG, TIE, band_weight, cell_faces, fade_mask, level_shapes, tap_table, top_taps
 from .voxelize import candidate_pairs
 
 _MAX_PAIRS = 1 << 20
@@ -123,14 +123,16 @@ def axes_facing(values: np.ndarray, k: np.ndarray, w: np.ndarray, den: np.ndarra
 
 
 def level_sum(src: np.ndarray, cell: np.ndarray, face0: np.ndarray, rec_shape: tuple, ratio: int,
-              kind: str, facing=axes_facing, moment: slice = slice(8, 11)) -> np.ndarray:
+              kind: str, facing=axes_facing, moment: slice = slice(8, 11), fade: str = "whole") -> np.ndarray:
     """One level's part (nz, ny, nx, 20) at the cell centres of the receiver grid ``rec_shape``
     from the sources of level array ``src`` (cells ``cell`` in mesh units; receivers ``ratio``
     times finer): per octant of the direction toward the source (bit 0 x, 1 y, 2 z set where
     that component is positive), the solid angle of the surface facing the receiver (F) and
     facing away (B), and D. ``kind`` picks the band weight; the top level takes every source.
     ``facing`` turns a source's summary into its front and back solid angle (:func:`axes_facing`
-    for :func:`area_seeds`' layout); ``moment`` is where that layout keeps ``A * centroid``."""
+    for :func:`area_seeds`' layout); ``moment`` is where that layout keeps ``A * centroid``.
+    ``fade`` (``"whole"``, ``"inner"`` or ``"outer"``, :func:`aogpu.solid_angle.fade_mask`) keeps
+    only the sources in that fade of the band (the prototype composition ``"zones"``)."""
     sz, sy, sx = src.shape[:3]
     table, start = top_taps(src.shape[:3]) if kind == "top" else tap_table(ratio)
     tables = {p: table[start[p]:start[p + 1]] for p in range(8)}
@@ -167,7 +169,7 @@ def level_sum(src: np.ndarray, cell: np.ndarray, face0: np.ndarray, rec_shape: t
             c = centroid[jj[:, 2], jj[:, 1], jj[:, 0]]
             offset = jj + c - cen[rows]                      # in source cells
             rho = np.sqrt((offset * offset).sum(axis=1))
-            weight = band_weight(rho, kind)
+            weight = band_weight(rho, kind) * fade_mask(rho, fade)
             w = offset * cell                                 # mesh units
             r2 = (w * w).sum(axis=1)
             den = (r2[:, None] + REG * face0) ** 1.5
@@ -216,11 +218,21 @@ def upsample(coarse: np.ndarray, shape: tuple) -> np.ndarray:
     return out
 
 
-def propagate(seeds: np.ndarray, cell_size: np.ndarray, pool=pool, **summary) -> np.ndarray:
+#: How the levels' parts are composed: ``"bands"`` (what the GPU bakes) composes each level's
+#: band over the coarser ones; ``"zones"`` (numpy-only prototype) first adds the two fades that
+#: weigh the same surfaces (:data:`aogpu.solid_angle.FADES`) and composes the zones.
+COMPOSITIONS = ("bands", "zones")
+
+
+def propagate(seeds: np.ndarray, cell_size: np.ndarray, pool=pool, composition: str = "bands",
+              **summary) -> np.ndarray:
     """The composed result (nz, ny, nx, 20) at every cell of level-0 seeds (nz, ny, nx, 12):
     the top level first, each finer level composed over the upsampled coarser result.
     ``pool`` and ``summary`` (``facing``, ``moment`` of :func:`level_sum`) are for other
-    summaries of a cell's surface than :func:`area_seeds`' (:mod:`.propagate_tensor`)."""
+    summaries of a cell's surface than :func:`area_seeds`' (:mod:`.propagate_tensor`);
+    ``composition`` is one of :data:`COMPOSITIONS`."""
+    if composition not in COMPOSITIONS:
+        raise ValueError(f"composition must be one of {', '.join(COMPOSITIONS)}, not {composition!r}")
     cell = np.asarray(cell_size, dtype=np.float64)
     face0 = cell_faces(cell)
     shapes = level_shapes(seeds.shape[:3])
@@ -228,6 +240,8 @@ def propagate(seeds: np.ndarray, cell_size: np.ndarray, pool=pool, **summary) ->
     for _ in shapes[1:]:
         levels.append(pool(levels[-1]))
     top = len(levels) - 1
+    if composition == "zones":
+        return _compose_zones(levels, shapes, cell, face0, summary)
     acc = None
     for lvl in range(top, 0, -1):
         part = level_sum(levels[lvl], cell * 2 ** lvl, face0, shapes[lvl - 1], 2, "top" if lvl == top else "middle",
@@ -235,6 +249,41 @@ def propagate(seeds: np.ndarray, cell_size: np.ndarray, pool=pool, **summary) ->
         acc = part if acc is None else compose(part, upsample(acc, shapes[lvl - 1]))
     first = level_sum(levels[0], cell, face0, shapes[0], 1, "top" if top == 0 else "first", **summary)
     return first if acc is None else compose(first, acc)
+
+
+def _compose_zones(levels: list, shapes: list, cell: np.ndarray, face0: np.ndarray, summary: dict) -> np.ndarray:
+    """:func:`propagate` with ``composition="zones"``.
+
+    A source ``r`` fine cells from a receiver is weighed by two adjacent levels, whose weights
+    sum to one (the outer fade of the finer, the inner fade of the coarser). Composed as two
+    independent occluders, ``1 - (1 - p a)(1 - (1 - p) a)``, the same surface loses
+    ``p (1 - p) a^2`` of its octant share ``a`` to itself (at the plate test's nearest cell,
+    levels 0 and 1 sum to 4.47 sr and compose to 3.46). Here each zone, the outer fade of level l
+    plus the inner fade of level l + 1 (upsampled to level l's receivers), is summed first;
+    the zones, the core inside level 0's NEAR and the top's core beyond its NEAR, are composed
+    from the top down."""
+    top = len(levels) - 1
+    if top == 0:
+        return level_sum(levels[0], cell, face0, shapes[0], 1, "top", **summary)
+    acc = None
+    pending = None  # the inner fade of the level above, on the current level's receivers
+    for lvl in range(top, -1, -1):
+        ratio = 1 if lvl == 0 else 2
+        rec = shapes[lvl - 1] if lvl else shapes[0]
+        kind = "top" if lvl == top else ("first" if lvl == 0 else "middle")
+        args = (levels[lvl], cell * 2 ** lvl, face0, rec, ratio, kind)
+        inner = level_sum(*args, fade="inner", **summary)
+        outer = level_sum(*args, fade="outer", **summary)
+        if lvl == top:
+            acc = outer  # the top's weight is 1 beyond NEAR: the far core
+        else:
+            # Level l >= 1 has its receivers on level l - 1's grid, like the level above's
+            # result, which lies on level l's and is upsampled; level 1's lie on level 0's.
+            near_up = pending if lvl == 0 else upsample(pending, rec)
+            acc_up = acc if lvl == 0 else upsample(acc, rec)
+            acc = compose(outer + near_up, acc_up)
+        pending = inner
+    return compose(pending, acc)  # level 0 inside NEAR, at weight 1: the near core
 
 
 def encode(field: np.ndarray) -> np.ndarray:

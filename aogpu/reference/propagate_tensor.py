@@ -95,6 +95,7 @@ def tensor_facing(values: np.ndarray, k: np.ndarray, w: np.ndarray, den: np.ndar
     return 0.5 * (both - net), 0.5 * (both + net)
 
 
-def propagate_tensor(seeds: np.ndarray, cell_size: np.ndarray) -> np.ndarray:
+def propagate_tensor(seeds: np.ndarray, cell_size: np.ndarray, composition: str = "bands") -> np.ndarray:
     """:func:`.propagate.propagate` over :func:`tensor_seeds`: (nz, ny, nx, 20)."""
-    return propagate(seeds, cell_size, pool=pool_tensor, facing=tensor_facing, moment=_MOMENT)
+    return propagate(seeds, cell_size, pool=pool_tensor, composition=composition, facing=tensor_facing,
+                     moment=_MOMENT)
