@@ -84,6 +84,36 @@ def test_both_upsamplings_match_the_reference(ctx, monkeypatch, case):
     assert variants >= {0, 1}  # both programs ran
 
 
+@pytest.mark.parametrize("where", ["inner planes", "grid faces"])
+def test_faces_on_cell_planes_are_seeded_once(ctx, where):
+    """A box whose faces lie exactly on cell planes, between two cells ("inner planes") or on
+    the grid's own faces: each face's area is counted once, on the GPU and in the reference
+    (cells are half-open, the last one closed). The inclusive clip counted every face between
+    two cells twice: a unit cube at 16^3 seeded 1.5x its area, the plate test's side faces 2x."""
+    box = trimesh.creation.box((1.0, 1.0, 1.0))
+    bounds = [[-1.0, -1.0, -1.0], [1.0, 1.0, 1.0]] if where == "inner planes" else [[-0.5] * 3, [0.5] * 3]
+    m = load_mesh(box)
+    grid = BakeOptions(resolution=(16, 8, 4), bounds=bounds).grid(m)
+    corners = grid.to_grid(m.vertices)
+    assert np.array_equal(corners, np.round(corners))  # every corner on a cell plane
+    # Each axis' two faces, in units of the cell's face across that axis (grid units).
+    nx, ny, nz = grid.resolution
+    area = 2.0 * np.array([ny * nz, nx * nz, nx * ny]) * (0.25 if where == "inner planes" else 1.0)
+    want = ref.area_seeds(grid, grid_vertices(grid, m), m.faces)
+    gpu = upload(ctx, grid, m, "columns")
+    try:
+        sums = area_sums(ctx, grid, gpu)
+        got = np.frombuffer(sums.read(), dtype=np.uint32).reshape(grid.shape + (12,)) / FIXED_SCALE
+        sums.release()
+    finally:
+        gpu.release()
+    for seeds in (want, got):
+        np.testing.assert_allclose(seeds[..., 0:3].sum(axis=(0, 1, 2)), area / 2, rtol=1e-5)  # P+: 3 faces
+        np.testing.assert_allclose(seeds[..., 4:7].sum(axis=(0, 1, 2)), area / 2, rtol=1e-5)  # P-: the others
+        assert seeds[..., 3].sum() == pytest.approx(area.sum(), rel=1e-5)
+    np.testing.assert_allclose(got, want, atol=2e-5)
+
+
 def test_clipped_areas_tile_the_triangle(rng):
     """Clipped to every cell it touches, a triangle's parts add up to the whole: its area
     vector and its area (so no cell counts a face twice, as closed coverage does)."""

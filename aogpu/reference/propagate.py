@@ -5,6 +5,8 @@ The method is described in :mod:`aogpu.solid_angle`."""
 
 from __future__ import annotations
 
+from typing import Optional
+
 import numpy as np
 
 from ..grid import DIRECTION_EPSILON, Grid
@@ -15,19 +17,25 @@ _MAX_PAIRS = 1 << 20
 _MAX_VERTS = 9  # a triangle clipped by a box has at most 9 corners
 
 
-def clip_to_cells(tri: np.ndarray, lo: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def clip_to_cells(tri: np.ndarray, lo: np.ndarray, closed_top: Optional[np.ndarray] = None
+                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Triangles (P, 3, 3) clipped to the unit cells with low corners ``lo`` (P, 3), grid
     coordinates: area vectors (P, 3), areas (P,) and centroids (P, 3) of the clipped polygons
-    (Sutherland-Hodgman against the six faces, like ``clipToCell`` in GLSL)."""
+    (Sutherland-Hodgman against the six faces, like ``clipped`` in ``solid_angle_seeds.comp``).
+    Cells are half-open, ``[lo, lo + 1)``, so a polygon in the plane between two cells is the
+    upper one's alone; ``closed_top`` (P, 3) bool closes a cell's top face on an axis (the
+    grid's last cell, which keeps what lies on the grid's top face)."""
     n = len(tri)
     rows = np.arange(n)
     poly = np.zeros((n, _MAX_VERTS, 3))
     poly[:, :3] = tri
     count = np.full(n, 3)
+    closed_top = np.zeros((n, 3), dtype=bool) if closed_top is None else np.asarray(closed_top, dtype=bool)
     for axis in range(3):
         for side in (0, 1):
             plane = lo[:, axis] + side
-            dist = (poly[:, :, axis] - plane[:, None]) * (1.0 if side == 0 else -1.0)  # >= 0 inside
+            dist = (poly[:, :, axis] - plane[:, None]) * (1.0 if side == 0 else -1.0)  # > 0 inside
+            inside = (dist >= 0.0) if side == 0 else np.where(closed_top[:, axis, None], dist >= 0.0, dist > 0.0)
             new = np.zeros_like(poly)
             new_count = np.zeros(n, dtype=np.int64)
             for i in range(_MAX_VERTS):
@@ -35,11 +43,11 @@ def clip_to_cells(tri: np.ndarray, lo: np.ndarray) -> tuple[np.ndarray, np.ndarr
                 j = np.where(i + 1 < count, i + 1, 0)
                 a, b = poly[:, i], poly[rows, j]
                 da, db = dist[:, i], dist[rows, j]
-                keep = valid & (da >= 0.0)
+                keep = valid & inside[:, i]
                 slot = np.minimum(new_count, _MAX_VERTS - 1)
                 new[rows, slot] = np.where(keep[:, None], a, new[rows, slot])
                 new_count += keep
-                cross = valid & ((da >= 0.0) != (db >= 0.0))
+                cross = valid & (inside[:, i] != inside[rows, j])
                 with np.errstate(invalid="ignore", divide="ignore"):
                     t = np.where(cross, da / np.where(cross, da - db, 1.0), 0.0)
                 point = a + t[:, None] * (b - a)
@@ -76,7 +84,7 @@ def area_seeds(grid: Grid, grid_vertices: np.ndarray, faces: np.ndarray, two_sid
     for start in range(0, len(flat_all), _MAX_PAIRS):  # clipped polygons: bounded memory
         flat, pt = flat_all[start:start + _MAX_PAIRS], pt_all[start:start + _MAX_PAIRS]
         cell = np.stack([flat % nx, (flat // nx) % ny, flat // (nx * ny)], axis=1)
-        vec, area, centroid = clip_to_cells(tri[pt], cell.astype(np.float64))
+        vec, area, centroid = clip_to_cells(tri[pt], cell.astype(np.float64), cell == np.array([nx, ny, nz]) - 1)
         pos, neg = (np.abs(vec), np.abs(vec)) if two_sided else (np.maximum(vec, 0.0), np.maximum(-vec, 0.0))
         values = np.zeros((len(flat), 12))
         values[:, 0:3] = pos

@@ -50,7 +50,8 @@ def tensor_seeds(grid: Grid, grid_vertices: np.ndarray, faces: np.ndarray, two_s
     for start in range(0, len(flat_all), _MAX_PAIRS):
         flat, pt = flat_all[start:start + _MAX_PAIRS], pt_all[start:start + _MAX_PAIRS]
         cell = np.stack([flat % nx, (flat // nx) % ny, flat // (nx * ny)], axis=1)
-        a, area, centroid = clip_to_cells(tri[pt], cell.astype(np.float64))   # a: area vectors
+        a, area, centroid = clip_to_cells(tri[pt], cell.astype(np.float64),  # a: area vectors
+                                          cell == np.array([nx, ny, nz]) - 1)
         s = np.linalg.norm(a, axis=1)
         inv = np.where(s > 0.0, 1.0 / np.where(s > 0.0, s, 1.0), 0.0)
         values = np.zeros((len(flat), TENSOR_CHANNELS))

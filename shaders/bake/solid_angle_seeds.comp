@@ -94,32 +94,43 @@ void append(inout Polygon o, vec3 x, bool ok)
     o.count += ok ? 1 : 0;
 }
 
+// Whether a corner d = (x[ax] - bound) * sgn from a plane is on the cell's side of it: cells
+// are half-open, [k, k + 1), so a polygon lying in the plane between two cells is the upper
+// one's alone (both would count its area, the inclusive test's double count); the grid's
+// last cell also keeps its top face (`closed`).
+bool insidePlane(float d, bool closed)
+{
+    return closed ? d >= 0.0 : d > 0.0;
+}
+
 // Sutherland-Hodgman's step for the edge from corner i (p) to the next (q; the first after
 // the last): p if it is inside, and the crossing if the edge crosses the plane.
-void clipEdge(inout Polygon o, Polygon s, int i, vec3 p, vec3 next, int ax, float bound, float sgn)
+void clipEdge(inout Polygon o, Polygon s, int i, vec3 p, vec3 next, int ax, float bound, float sgn, bool closed)
 {
     bool corner = i < s.count;
     vec3 q = i + 1 < s.count ? next : s.v0;
     float dp = (p[ax] - bound) * sgn;
     float dq = (q[ax] - bound) * sgn;
-    append(o, p, corner && dp >= 0.0);
-    append(o, p + (dp / (dp - dq)) * (q - p), corner && (dp >= 0.0) != (dq >= 0.0));
+    bool inP = insidePlane(dp, closed), inQ = insidePlane(dq, closed);
+    append(o, p, corner && inP);
+    append(o, p + (dp / (dp - dq)) * (q - p), corner && inP != inQ);
 }
 
-// s clipped to the side of the plane (axis ax, at bound) where (x[ax] - bound) * sgn >= 0.
-Polygon clipped(Polygon s, int ax, float bound, float sgn)
+// s clipped to the side of the plane (axis ax, at bound) where (x[ax] - bound) * sgn is
+// inside (insidePlane).
+Polygon clipped(Polygon s, int ax, float bound, float sgn, bool closed)
 {
     Polygon o = Polygon(vec3(0.0), vec3(0.0), vec3(0.0), vec3(0.0), vec3(0.0), vec3(0.0), vec3(0.0), vec3(0.0),
                         vec3(0.0), 0);
-    clipEdge(o, s, 0, s.v0, s.v1, ax, bound, sgn);
-    clipEdge(o, s, 1, s.v1, s.v2, ax, bound, sgn);
-    clipEdge(o, s, 2, s.v2, s.v3, ax, bound, sgn);
-    clipEdge(o, s, 3, s.v3, s.v4, ax, bound, sgn);
-    clipEdge(o, s, 4, s.v4, s.v5, ax, bound, sgn);
-    clipEdge(o, s, 5, s.v5, s.v6, ax, bound, sgn);
-    clipEdge(o, s, 6, s.v6, s.v7, ax, bound, sgn);
-    clipEdge(o, s, 7, s.v7, s.v8, ax, bound, sgn);
-    clipEdge(o, s, 8, s.v8, s.v0, ax, bound, sgn);
+    clipEdge(o, s, 0, s.v0, s.v1, ax, bound, sgn, closed);
+    clipEdge(o, s, 1, s.v1, s.v2, ax, bound, sgn, closed);
+    clipEdge(o, s, 2, s.v2, s.v3, ax, bound, sgn, closed);
+    clipEdge(o, s, 3, s.v3, s.v4, ax, bound, sgn, closed);
+    clipEdge(o, s, 4, s.v4, s.v5, ax, bound, sgn, closed);
+    clipEdge(o, s, 5, s.v5, s.v6, ax, bound, sgn, closed);
+    clipEdge(o, s, 6, s.v6, s.v7, ax, bound, sgn, closed);
+    clipEdge(o, s, 7, s.v7, s.v8, ax, bound, sgn, closed);
+    clipEdge(o, s, 8, s.v8, s.v0, ax, bound, sgn, closed);
     return o;
 }
 
@@ -165,12 +176,14 @@ void main()
         Polygon poly = Polygon(a, b, c, vec3(0.0), vec3(0.0), vec3(0.0), vec3(0.0), vec3(0.0), vec3(0.0), 3);
         for (int plane = 0; plane < 6; ++plane) {
             int ax = plane >> 1;
+            bool top = (plane & 1) == 1;
             float bound = float(cell[ax]) + float(plane & 1);
-            float sgn = (plane & 1) == 0 ? 1.0 : -1.0;
+            float sgn = top ? -1.0 : 1.0;
+            bool closed = !top || cell[ax] == u_res[ax] - 1;  // half-open cells, the last one closed
             // A plane all three corners are inside of leaves the polygon as it is.
-            if (min((a[ax] - bound) * sgn, min((b[ax] - bound) * sgn, (c[ax] - bound) * sgn)) >= 0.0)
+            if (insidePlane(min((a[ax] - bound) * sgn, min((b[ax] - bound) * sgn, (c[ax] - bound) * sgn)), closed))
                 continue;
-            poly = clipped(poly, ax, bound, sgn);
+            poly = clipped(poly, ax, bound, sgn, closed);
         }
         vec3 areaVec = vec3(0.0);
         float area = 0.0;
