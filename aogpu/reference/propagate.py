@@ -265,8 +265,7 @@ def _compose_zones(levels: list, shapes: list, cell: np.ndarray, face0: np.ndarr
     A source ``r`` fine cells from a receiver is weighed by two adjacent levels, whose weights
     sum to one (the outer fade of the finer, the inner fade of the coarser). Composed as two
     independent occluders, ``1 - (1 - p a)(1 - (1 - p) a)``, the same surface loses
-    ``p (1 - p) a^2`` of its octant share ``a`` to itself (at the plate test's nearest cell,
-    levels 0 and 1 sum to 4.47 sr and compose to 3.46). Here each zone, the outer fade of level l
+    ``p (1 - p) a^2`` of its octant share ``a`` to itself. Here each zone, the outer fade of level l
     plus the inner fade of level l + 1 (upsampled to level l's receivers), is summed first;
     the zones, the core inside level 0's NEAR and the top's core beyond its NEAR, are composed
     from the top down."""
