@@ -114,6 +114,35 @@ def test_faces_on_cell_planes_are_seeded_once(ctx, where):
     np.testing.assert_allclose(got, want, atol=2e-5)
 
 
+def test_triangles_on_the_lattice_are_seeded_exactly(ctx, rng):
+    """Triangles with every corner on the grid's lattice (edges along cell edges, faces in cell
+    planes, corners on the grid's faces): the seeds' areas and area vectors add up to the
+    triangles' own, on the GPU as in the reference, and the two agree cell by cell."""
+    corners = rng.integers(0, 9, size=(60, 3, 3)).astype(np.float64)
+    corners[:20, :, 1] = corners[:20, :1, 1]          # a third of them in a plane y = k
+    vec = 0.5 * np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0])
+    keep = np.linalg.norm(vec, axis=1) > 0.0
+    corners, vec = corners[keep], vec[keep]
+    vertices = corners.reshape(-1, 3)
+    faces = np.arange(len(vertices)).reshape(-1, 3)
+    m = load_mesh((vertices, faces))
+    grid = BakeOptions(resolution=8, bounds=[[0.0] * 3, [8.0] * 3]).grid(m)  # unit cells
+    want = ref.area_seeds(grid, grid_vertices(grid, m), m.faces)
+    gpu = upload(ctx, grid, m, "columns")
+    try:
+        sums = area_sums(ctx, grid, gpu)
+        got = np.frombuffer(sums.read(), dtype=np.uint32).reshape(grid.shape + (12,)) / FIXED_SCALE
+        sums.release()
+    finally:
+        gpu.release()
+    for seeds in (want, got):
+        assert seeds[..., 3].sum() == pytest.approx(np.linalg.norm(vec, axis=1).sum(), rel=1e-5)
+        np.testing.assert_allclose((seeds[..., 0:3] - seeds[..., 4:7]).sum(axis=(0, 1, 2)), vec.sum(axis=0),
+                                   rtol=1e-5, atol=1e-3)
+    # Fixed point rounds each (triangle, cell) part by 2^-21.
+    np.testing.assert_allclose(got, want, atol=2e-5)
+
+
 def test_clipped_areas_tile_the_triangle(rng):
     """Clipped to every cell it touches, a triangle's parts add up to the whole: its area
     vector and its area (so no cell counts a face twice, as closed coverage does)."""
