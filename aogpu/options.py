@@ -33,6 +33,7 @@ from .grid import (COMBINE_MODES, DEFAULT_COMBINE, DEFAULT_EPS, DEFAULT_EXCLUDE_
                    grown_bounds, parse_resolution)
 from .memory import parse_memory_budget
 from .mesh import DEFAULT_ALBEDO
+from .solid_angle import REVISION as SOLID_ANGLE_REVISION
 
 #: What a field does to a bake. ``grid`` and ``result`` fields change the volume and are in
 #: the cache key; ``output`` fields add outputs (also in the key); ``speed`` fields choose how
@@ -192,6 +193,7 @@ class BakeOptions:
         }
         if self.propagation != "sweep":  # keys of sweep bakes stay what they were
             payload["propagation"] = self.propagation
+            payload["revision"] = SOLID_ANGLE_REVISION  # no volume of an older method is served
         if self.distance:  # only when asked, so every key from before stays valid
             payload["distance"] = True
         return hashlib.sha256(json.dumps(payload, sort_keys=True).encode()).hexdigest()

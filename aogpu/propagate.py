@@ -6,7 +6,8 @@ cells (``solid_angle_pool.comp``) and, per level from the top down, the solid an
 listed cell's surface scattered to the receivers within reach (``solid_angle_scatter.comp``,
 an indirect dispatch sized on the GPU, ``gl.dispatch.indirect_args``), composed over the coarser levels'
 upsampled result (``solid_angle_compose.comp``); the last composition writes the texture.
-It replaces voxelise, sweep and encode; the numpy mirror is :mod:`aogpu.reference.propagate`.
+It replaces voxelise, sweep and encode; the numpy mirror is :mod:`aogpu.reference.propagate_tensor`
+over :mod:`aogpu.reference.propagate`.
 """
 
 from __future__ import annotations
@@ -20,7 +21,8 @@ from .gl.context import Context
 from .gl.dispatch import cell_groups, groups_for, indirect_args
 from .grid import PROPAGATIONS, Grid  # noqa: F401  (PROPAGATIONS re-exported)
 from .solid_angle import (ACC_SCALE, DEVICE_BYTES_PER_CELL, FAR, FIXED_SCALE, NEAR, PART_BYTES, REACH_BLOCK, REG,
-                          SCATTER_CHUNK, SPAN_MARGIN, VEC4_PER_CELL, cell_faces, level_shapes, top_offsets)
+                          SCATTER_CHUNK, SEED_WORDS, SPAN_MARGIN, VEC4_PER_CELL, cell_faces, level_shapes,
+                          top_offsets)
 from .voxelize import MeshUpload, pair_list
 
 #: The stage keeps its working memory on the context for the next bake of the same grid while
@@ -91,11 +93,12 @@ def _res(shape_zyx: tuple) -> tuple[int, int, int]:
 
 def area_sums(ctx: Context, grid: Grid, mesh_gpu: MeshUpload, two_sided: bool = False,
               working: Optional[Working] = None) -> moderngl.Buffer:
-    """Fixed-point clipped-area sums, (cells, 12) uint32 (see ``solid_angle_seeds.comp``);
+    """Fixed-point sums of the clipped parts, (cells, SEED_WORDS) uint32, two's complement
+    (the layout of :data:`aogpu.solid_angle.VEC4_PER_CELL`; ``solid_angle_seeds.comp``);
     ``mesh_gpu`` must be a ``"columns"`` upload. The buffer is the caller's to release, or with
     ``working`` that working memory's."""
-    sums = (working.buffer("sums", 4 * 12 * grid.n_cells) if working is not None
-            else ctx.gl.buffer(reserve=4 * 12 * grid.n_cells))
+    sums = (working.buffer("sums", 4 * SEED_WORDS * grid.n_cells) if working is not None
+            else ctx.gl.buffer(reserve=4 * SEED_WORDS * grid.n_cells))
     sums.clear()
     if not mesh_gpu.n_pairs:
         return sums
@@ -129,7 +132,7 @@ def pyramid(ctx: Context, grid: Grid, sums: moderngl.Buffer,
             working: Working) -> tuple[list[moderngl.Buffer], list[moderngl.Buffer]]:
     """The pyramid's levels, level 0 first, and each level's list of non-empty cells (a uint
     count, then the cells' flat indices). Level 0 is ``sums`` itself, in fixed point; the
-    others are float buffers of 3 vec4 per cell. All but ``sums`` are ``working``'s."""
+    others are float buffers of VEC4_PER_CELL vec4 per cell. All but ``sums`` are ``working``'s."""
     shapes = level_shapes(grid.shape)
     shader = ctx.compute("bake/solid_angle_pool.comp")
     shader["u_inv_fixed_scale"].value = 1.0 / FIXED_SCALE

@@ -7,8 +7,10 @@ one closed convex occluder seen from outside this is its exact solid angle: each
 through one front face), and ``D``, the solid-angle-weighted direction toward it. The volume
 stores ``(D_hat * W, W)`` with ``W = Omega / 4pi``, the cap the shader evaluates.
 
-Per cell the surface is summarised by its clipped area (grid units): the positive and negative
-parts of the area vector ``sum A n`` on each axis, the area, and the area-weighted centroid.
+Per cell the surface is summarised by its clipped parts (grid units): the net area vector
+``sum a``, the area, the *area tensor* ``S = sum |a|``, ``T = sum a a^T / |a|`` (the absolute
+area the cell projects toward ``u`` is at most ``sqrt(S u^T T u)``, exactly for one plane or the
+two sides of a sheet) and the area-weighted centroid.
 The sum over all cells is evaluated on a pyramid (cells 2^l as large, sums pooled): level 0
 takes sources within ``FAR`` cells, each coarser level the sources ``NEAR/2 .. FAR`` of its own
 cells away, blended by a smooth partition of distance so the bands sum to one. Level l >= 1 is
@@ -30,10 +32,17 @@ REG = 0.155
 TIE = 1e-3
 #: Pooling stops once every axis of a level has at most this many cells.
 TOP_SIZE = 2
-#: Channels per cell: (P+ xyz, A), (P- xyz, 0), (A * centroid xyz, 0); P the positive and
-#: negative parts of the clipped area vector, in units of the cell's face, A the clipped
-#: area, centroid from the cell's low corner in cells.
-VEC4_PER_CELL = 3
+#: Channels per cell: (a xyz, A), (T_xx, T_yy, T_zz, S), (T_xy, T_xz, T_yz, 0), (A * centroid
+#: xyz, 0): a the net clipped area vector and A the clipped area, in units of the cell's face,
+#: S and T the area tensor (the module's docstring), centroid from the cell's low corner in
+#: cells (:func:`aogpu.reference.propagate_tensor.tensor_seeds`).
+VEC4_PER_CELL = 4
+#: Words per cell of the seeds' fixed-point sums (``solid_angle_seeds.comp``): the channels.
+SEED_WORDS = 4 * VEC4_PER_CELL
+#: Changes with every change of what a solid-angle bake returns for the same input, so a
+#: :class:`~aogpu.cache.BakeCache` never serves a volume of an older method (1: the per-axis
+#: summary, before stop 25; 2: faces on cell planes seeded once, the area tensor).
+REVISION = 2
 #: Fixed-point scale of the GPU's atomic sums of clipped area (uint atomics are exact and
 #: portable; float atomics are an NV extension).
 FIXED_SCALE = float(1 << 20)
@@ -51,11 +60,13 @@ MAX_TAPS = 250
 #: F and B per octant, and the direction's low and high words.
 PART_BYTES = 4 * (8 + 8 + 4 + 4)
 #: GPU bytes per cell at the stage's peak, the last composition: the seeds' fixed-point sums
-#: (12 x u32), levels 1 and 0's sums (both on the volume's grid), the volume texture, level 0's
-#: source list, and the rest of the pyramid, its source lists, the coarser levels' sums and
-#: their composed results (3 vec4, 1 u32, a level's sums and 5 vec4 per coarse cell, at most
-#: 1/7 of the volume's cells in all; the stage keeps every level's until the bake ends).
-DEVICE_BYTES_PER_CELL = 4 * 12 + 2 * PART_BYTES + 16 + 4 + (16 * 3 + 4 + PART_BYTES + 16 * 5) // 7
+#: (SEED_WORDS x u32), levels 1 and 0's sums (both on the volume's grid), the volume texture,
+#: level 0's source list, and the rest of the pyramid, its source lists, the coarser levels'
+#: sums and their composed results (VEC4_PER_CELL vec4, 1 u32, a level's sums and 5 vec4 per
+#: coarse cell, at most 1/7 of the volume's cells in all; the stage keeps every level's until
+#: the bake ends).
+DEVICE_BYTES_PER_CELL = (4 * SEED_WORDS + 2 * PART_BYTES + 16 + 4
+                         + (16 * VEC4_PER_CELL + 4 + PART_BYTES + 16 * 5) // 7)
 #: Receiver offsets one scatter invocation of the top level runs over (the dispatch's z axis
 #: splits the list). Below the top, a source runs over the ball of receivers within FAR of its
 #: centroid, its radius widened by SPAN_MARGIN receiver cells so float rounding drops none

@@ -98,11 +98,11 @@ def test_methods_picks_labels_and_the_numpy_prototype(tmp_path, monkeypatch, sha
     monkeypatch.setenv("AOGPU_CACHE", str(tmp_path / "cache"))
     out = tmp_path / "out"
     rc = main(["bench", "accuracy", "--quick", "--no-progress", "--no-plate", "--meshes", str(shared_meshes),
-               "--mesh", "spot", "--methods", "willmott,solid-angle-tensor@n1", "--methods", "willmott",
+               "--mesh", "spot", "--methods", "willmott,solid-angle-axes@n1", "--methods", "willmott",
                "-o", str(out)])
     assert rc == 0
     rows = list(csv.DictReader(open(out / "accuracy.csv")))
-    assert [r["method"] for r in rows] == ["willmott", "solid-angle-tensor@n1"]
+    assert [r["method"] for r in rows] == ["willmott", "solid-angle-axes@n1"]
     assert rows[1]["family"] == "reference" and rows[1]["device"].startswith("numpy (CPU")
     assert 0.0 < float(rows[1]["mean_rmse"]) < 0.3
     assert main(["bench", "accuracy", "--quick", "--methods", "willmot"]) == 2

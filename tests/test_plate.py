@@ -53,11 +53,18 @@ def test_default_sweep_plate_values(ctx, res, placement):
 
 
 # Where propagation="solid-angle" misses the goal, measured on llvmpipe (BENCHMARKS.md, plate
-# test): the axis-aligned placements at h = 0.25, 0.042 under the truth at both resolutions.
-# Until stop 25 they were 0.029 under, within the goal, because the seeds counted the plate's
+# test): every placement at h = 0.25, 0.039-0.047 under the truth. Until stop 25 the
+# axis-aligned ones were 0.029 under, within the goal, because the seeds counted the plate's
 # side faces twice (they lie on cell planes of this grid, and the clip kept a polygon in the
-# plane for both cells). Pinned to +-0.01 so a change shows, like DEFAULT_REACHED.
-SOLID_ANGLE_MISSED = {(p, res, 0.25): -0.042 for p in ("above", "beside-x", "beside-z") for res in (32, 64)}
+# plane for both cells); the tilted one, 0.002 under, leaves the goal with the area tensor,
+# which no longer over-counts its two-sided cells. Pinned to +-0.01 so a change shows, like
+# DEFAULT_REACHED.
+SOLID_ANGLE_MISSED = {
+    **{(p, 32, 0.25): -0.039 for p in ("above", "beside-x", "beside-z")},
+    **{(p, 64, 0.25): -0.041 for p in ("above", "beside-x", "beside-z")},
+    ("tilted", 32, 0.25): -0.044,
+    ("tilted", 64, 0.25): -0.047,
+}
 
 
 def _solid_angle_error(ctx, res, placement, h):

@@ -16,7 +16,9 @@ from aogpu.options import BakeOptions
 from aogpu import propagate as stage
 from aogpu.propagate import area_sums
 from aogpu.reference import propagate as ref
-from aogpu.solid_angle import (ACC_SCALE, FAR, FIXED_SCALE, MAX_TAPS, OCTANT_SR, PART_BYTES, band_weight, level_shapes,
+from aogpu.reference import propagate_tensor as tensor
+from aogpu.solid_angle import (ACC_SCALE, FAR, FIXED_SCALE, MAX_TAPS, OCTANT_SR, PART_BYTES, SEED_WORDS, band_weight,
+                               level_shapes,
                                tap_table, taps)
 from aogpu.voxelize import grid_vertices, upload
 
@@ -33,21 +35,29 @@ def _sphere():
     return s, np.array([[-1.3, -0.4, -1.2], [1.4, 2.0, 1.1]])
 
 
+def _gpu_seeds(ctx, grid, m, two_sided=False) -> np.ndarray:
+    """The GPU's seeds (nz, ny, nx, SEED_WORDS) as floats: two's complement words, so int32."""
+    gpu = upload(ctx, grid, m, "columns")
+    try:
+        sums = area_sums(ctx, grid, gpu, two_sided)
+        got = np.frombuffer(sums.read(), dtype=np.int32).reshape(grid.shape + (SEED_WORDS,)) / FIXED_SCALE
+        sums.release()
+    finally:
+        gpu.release()
+    return got
+
+
 @pytest.mark.parametrize("case", ["plate", "sphere"])
 @pytest.mark.parametrize("two_sided", [False, True])
 def test_area_sums_match_reference(ctx, case, two_sided):
     mesh, bounds = _plate() if case == "plate" else _sphere()
     m = load_mesh(mesh)
     grid = BakeOptions(resolution=(14, 11, 13), bounds=bounds.tolist()).grid(m)
-    gpu = upload(ctx, grid, m, "columns")
-    try:
-        sums = area_sums(ctx, grid, gpu, two_sided)
-        got = np.frombuffer(sums.read(), dtype=np.uint32).reshape(grid.shape + (12,)) / FIXED_SCALE
-        sums.release()
-    finally:
-        gpu.release()
-    want = ref.area_seeds(grid, grid_vertices(grid, m), m.faces, two_sided)
+    got = _gpu_seeds(ctx, grid, m, two_sided)
+    want = tensor.tensor_seeds(grid, grid_vertices(grid, m), m.faces, two_sided)
     assert want[..., 3].sum() > 0
+    if case == "sphere":  # its parts face every way: negative words in T's off-diagonal (and a)
+        assert (want[..., 8:11] < 0).any() and (two_sided or (want[..., 0:3] < 0).any())
     # Fixed point rounds each (triangle, cell) part by 2^-21; the sphere's cells hold ~10 parts.
     np.testing.assert_allclose(got, want, atol=2e-5)
 
@@ -99,18 +109,15 @@ def test_faces_on_cell_planes_are_seeded_once(ctx, where):
     # Each axis' two faces, in units of the cell's face across that axis (grid units).
     nx, ny, nz = grid.resolution
     area = 2.0 * np.array([ny * nz, nx * nz, nx * ny]) * (0.25 if where == "inner planes" else 1.0)
-    want = ref.area_seeds(grid, grid_vertices(grid, m), m.faces)
-    gpu = upload(ctx, grid, m, "columns")
-    try:
-        sums = area_sums(ctx, grid, gpu)
-        got = np.frombuffer(sums.read(), dtype=np.uint32).reshape(grid.shape + (12,)) / FIXED_SCALE
-        sums.release()
-    finally:
-        gpu.release()
+    want = tensor.tensor_seeds(grid, grid_vertices(grid, m), m.faces)
+    got = _gpu_seeds(ctx, grid, m)
     for seeds in (want, got):
-        np.testing.assert_allclose(seeds[..., 0:3].sum(axis=(0, 1, 2)), area / 2, rtol=1e-5)  # P+: 3 faces
-        np.testing.assert_allclose(seeds[..., 4:7].sum(axis=(0, 1, 2)), area / 2, rtol=1e-5)  # P-: the others
+        # S, and T's diagonal (|a_i| for a face along axis i), count each face once; a closed box
+        # has no net area.
+        np.testing.assert_allclose(seeds[..., 4:7].sum(axis=(0, 1, 2)), area, rtol=1e-5)
+        assert seeds[..., 7].sum() == pytest.approx(area.sum(), rel=1e-5)
         assert seeds[..., 3].sum() == pytest.approx(area.sum(), rel=1e-5)
+        np.testing.assert_allclose(seeds[..., 0:3].sum(axis=(0, 1, 2)), 0.0, atol=1e-4)
     np.testing.assert_allclose(got, want, atol=2e-5)
 
 
@@ -127,18 +134,11 @@ def test_triangles_on_the_lattice_are_seeded_exactly(ctx, rng):
     faces = np.arange(len(vertices)).reshape(-1, 3)
     m = load_mesh((vertices, faces))
     grid = BakeOptions(resolution=8, bounds=[[0.0] * 3, [8.0] * 3]).grid(m)  # unit cells
-    want = ref.area_seeds(grid, grid_vertices(grid, m), m.faces)
-    gpu = upload(ctx, grid, m, "columns")
-    try:
-        sums = area_sums(ctx, grid, gpu)
-        got = np.frombuffer(sums.read(), dtype=np.uint32).reshape(grid.shape + (12,)) / FIXED_SCALE
-        sums.release()
-    finally:
-        gpu.release()
+    want = tensor.tensor_seeds(grid, grid_vertices(grid, m), m.faces)
+    got = _gpu_seeds(ctx, grid, m)
     for seeds in (want, got):
         assert seeds[..., 3].sum() == pytest.approx(np.linalg.norm(vec, axis=1).sum(), rel=1e-5)
-        np.testing.assert_allclose((seeds[..., 0:3] - seeds[..., 4:7]).sum(axis=(0, 1, 2)), vec.sum(axis=0),
-                                   rtol=1e-5, atol=1e-3)
+        np.testing.assert_allclose(seeds[..., 0:3].sum(axis=(0, 1, 2)), vec.sum(axis=0), rtol=1e-5, atol=1e-3)
     # Fixed point rounds each (triangle, cell) part by 2^-21.
     np.testing.assert_allclose(got, want, atol=2e-5)
 

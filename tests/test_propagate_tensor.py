@@ -77,12 +77,16 @@ def test_seeds_keep_the_surface_area_and_pooling_adds_it():
 
 def test_reference_bake_with_the_tensor_summary():
     # The plate test's plate at h = 0.5 (its bounds, 32^3): within the plate goal's 0.03 of the
-    # form factor at the receiver, falling away from the plate, and pointing at it.
+    # form factor at the receiver, falling away from the plate, and pointing at it. The tensor
+    # is the reference's default (what the GPU bakes); the per-axis summary is recorded as such.
     box = trimesh.creation.box((1.0, 0.02, 1.0))
     box.apply_translation([0.0, 0.5, 0.0])
-    vol = reference_bake(box, 32, bounds=[[-2, -0.5, -2], [2, 2.5, 2]], propagation="solid-angle",
-                         summary="tensor")
-    assert vol.settings["summary"] == "tensor" and np.isfinite(vol.data).all()
+    bounds = [[-2, -0.5, -2], [2, 2.5, 2]]
+    vol = reference_bake(box, 32, bounds=bounds, propagation="solid-angle")
+    assert "summary" not in vol.settings and np.isfinite(vol.data).all()
+    np.testing.assert_array_equal(vol.data, reference_bake(box, 32, bounds=bounds, propagation="solid-angle",
+                                                           summary="tensor").data)
+    assert reference_bake(box, 8, bounds=bounds, propagation="solid-angle", summary="axes").settings["summary"] == "axes"
     up = np.array([[0.0, 1.0, 0.0]])
     occ = [vol.occlusion(np.array([[0.0, y, 0.0]]), up)[0] for y in (0.25, 0.0, -0.25)]
     assert occ[1] == pytest.approx(plate_form_factor(0.5), abs=0.03)
@@ -93,7 +97,7 @@ def test_reference_bake_with_the_tensor_summary():
 
 @pytest.mark.parametrize("kwargs, words", [
     ({"propagation": "solid-angle", "summary": "bogus"}, "summary must be one of"),
-    ({"summary": "tensor"}, "propagation='solid-angle'"),
+    ({"summary": "axes"}, "propagation='solid-angle'"),
 ])
 def test_reference_bake_refuses_a_bad_summary(kwargs, words):
     with pytest.raises(GridError, match=words):

@@ -80,15 +80,15 @@ def test_zones_do_not_compose_a_surface_with_itself():
 
 
 def test_zones_bring_the_tensor_s_tilted_plate_into_the_goal():
-    # The plate test's tilted case at h = 0.25, 32^3: with the area tensor the bands leave it
-    # 0.044 under the truth (the per-axis summary's over-count had hidden the composition's
-    # loss); composed by zone it is 0.028 under, within the goal's 0.03 (h = 0.5 is not:
-    # BENCHMARKS.md, "Stop 25").
+    # The plate test's tilted case at h = 0.25, 32^3: with the area tensor (the GPU's summary)
+    # the bands leave it 0.044 under the truth (the per-axis summary's over-count had hidden the
+    # composition's loss); composed by zone it is 0.028 under, within the goal's 0.03 (h = 0.5
+    # is not: BENCHMARKS.md, "Stop 25").
     case = plate_case("tilted", 0.25)
     errors = {}
     for composition in ("bands", "zones"):
         vol = reference_bake((case.vertices, case.faces), 32, bounds=case.bounds, propagation="solid-angle",
-                             summary="tensor", composition=composition)
+                             composition=composition)
         errors[composition] = evaluate_case(vol, case) - case.truth
     assert vol.settings["composition"] == "zones"
     assert errors["bands"] < -0.03

@@ -514,8 +514,9 @@ def test_solid_angle_bakes_reach_the_frame_as_the_offscreen_renderer_draws_them(
         frame = _frame(viewer, s)
         ref = _offscreen(ctx, s)
     assert np.abs(frame.astype(int) - ref.astype(int)).max() <= 1
-    # The solid angle darkens the ground under and beside the plant more than the sweep does.
-    assert (swept.astype(int) - frame.astype(int)).sum() > 0
+    # The solid angle darkens the ground right under and beside the plant (its contact shadow)
+    # more than the sweep does; since stop 25's area tensor its foliage is lighter than it was
+    # (plant2's over-count), so the frame as a whole is not darker.
     assert ((swept.astype(int) - frame.astype(int)).sum(axis=2) > 6).mean() > 0.005
 
 

@@ -123,13 +123,13 @@ STRONG_BASELINE = "raycast-64@n1"
 SOLID_ANGLE = Method("solid-angle", "sweep", {"propagation": "solid-angle"})
 
 #: Numpy-only prototypes, run only when asked for by name (``--methods``): the solid-angle
-#: propagation with the area-tensor summary (:mod:`aogpu.reference.propagate_tensor`), with
-#: the levels composed by distance zone (``composition="zones"``,
-#: :func:`aogpu.reference.propagate.propagate`), and both.
-PROTOTYPES = [Method("solid-angle-tensor", "reference", {"propagation": "solid-angle", "summary": "tensor"}),
+#: propagation with the per-axis summary the GPU baked before stop 25 (``summary="axes"``,
+#: :func:`aogpu.reference.propagate.area_seeds`), with the levels composed by distance zone
+#: (``composition="zones"``, :func:`aogpu.reference.propagate.propagate`), and both.
+PROTOTYPES = [Method("solid-angle-axes", "reference", {"propagation": "solid-angle", "summary": "axes"}),
               Method("solid-angle-zones", "reference", {"propagation": "solid-angle", "composition": "zones"}),
-              Method("solid-angle-tensor-zones", "reference",
-                     {"propagation": "solid-angle", "summary": "tensor", "composition": "zones"})]
+              Method("solid-angle-axes-zones", "reference",
+                     {"propagation": "solid-angle", "summary": "axes", "composition": "zones"})]
 
 #: Bake parameters only the numpy reference has (:func:`aogpu.reference.bake`).
 REFERENCE_ONLY = ("summary", "composition")

@@ -23,13 +23,13 @@ from .sweep import sweep
 from .voxelize import voxelize
 
 
-#: Summaries of a cell's surface the reference's solid-angle propagation can use: ``axes``
-#: (what the GPU bakes, :func:`.propagate.area_seeds`) and the numpy-only prototype ``tensor``
-#: (:mod:`.propagate_tensor`).
-SUMMARIES = ("axes", "tensor")
+#: Summaries of a cell's surface the reference's solid-angle propagation can use: ``tensor``
+#: (what the GPU bakes since stop 25, :mod:`.propagate_tensor`) and ``axes``, the per-axis
+#: parts the GPU baked before (:func:`.propagate.area_seeds`), kept to compare.
+SUMMARIES = ("tensor", "axes")
 
 
-def bake(mesh: MeshSource, options: Union[BakeOptions, Resolution, None] = None, *, summary: str = "axes",
+def bake(mesh: MeshSource, options: Union[BakeOptions, Resolution, None] = None, *, summary: str = "tensor",
          composition: str = "bands", **overrides: Any) -> AOVolume:
     """Same arguments and result type as :func:`aogpu.bake`, computed in float64 numpy.
 
@@ -37,14 +37,14 @@ def bake(mesh: MeshSource, options: Union[BakeOptions, Resolution, None] = None,
     ``limit`` options (layouts, skipping, memory budget) do not apply to it. ``summary``
     (one of :data:`SUMMARIES`) and ``composition`` (one of
     :data:`~aogpu.reference.propagate.COMPOSITIONS`) apply to ``propagation="solid-angle"`` only;
-    the GPU bakes ``"axes"`` and ``"bands"``.
+    the GPU bakes ``"tensor"`` and ``"bands"``.
     """
     if summary not in SUMMARIES:
         raise GridError(f"summary must be one of {', '.join(SUMMARIES)}, not {summary!r}")
     if composition not in solid_angle.COMPOSITIONS:
         raise GridError(f"composition must be one of {', '.join(solid_angle.COMPOSITIONS)}, not {composition!r}")
     opts = BakeOptions.resolve(options, **overrides)
-    for name, value, default in (("summary", summary, "axes"), ("composition", composition, "bands")):
+    for name, value, default in (("summary", summary, "tensor"), ("composition", composition, "bands")):
         if value != default and opts.propagation != "solid-angle":
             raise GridError(f"{name}={value!r} is a solid-angle propagation's; pass propagation='solid-angle'")
     m = load_mesh(mesh)
@@ -60,7 +60,7 @@ def bake(mesh: MeshSource, options: Union[BakeOptions, Resolution, None] = None,
         t2 = time.perf_counter()
         timings.update(voxelize=t1 - t0, sweep=t2 - t1, encode=0.0, total=t2 - t0)
         settings = opts.metadata(m, "reference")
-        if summary != "axes":
+        if summary != "tensor":
             settings["summary"] = summary
         if composition != "bands":
             settings["composition"] = composition

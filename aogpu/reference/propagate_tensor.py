@@ -1,5 +1,7 @@
-"""Prototype, numpy only (not on the GPU yet): the solid-angle propagation with each cell's
-surface summarised by its *area tensor* instead of per-axis parts.
+"""The solid-angle propagation with each cell's surface summarised by its *area tensor*: what
+the GPU bakes since stop 25 (``solid_angle_seeds.comp``, ``solid_angle_scatter.comp``), mirrored
+here in numpy. The per-axis parts it replaced (:func:`.propagate.area_seeds`, the reference's
+``summary="axes"``) stay, to compare.
 
 Why. :func:`.propagate.area_seeds` keeps, per axis, the positive and negative parts of the
 clipped area vectors. Where a cell holds surface facing both ways (the two sides of a thin
@@ -16,12 +18,10 @@ and the area moment. The absolute mesh-unit area the cell projects toward ``w`` 
 Cauchy-Schwarz, ``sqrt(S v^T T v)``, with equality for any set of parallel parts (one plane,
 or the two sides of a sheet). Front and back are ``(P -+ net . v) / 2``. S and T pool like
 areas (in units of the coarser face), so coarse cells keep the bound, and every channel is a
-bounded grid-unit quantity, as a fixed-point GPU port needs. Everything else (bands, kernel,
-composition, encoding) is :mod:`.propagate`'s.
+bounded grid-unit quantity, as the GPU's fixed-point sums need. Everything else (bands,
+kernel, composition, encoding) is :mod:`.propagate`'s.
 
-Measured (``aogpu bench accuracy --methods solid-angle,solid-angle-tensor``; BENCHMARKS.md):
-better on four of the five shared meshes, plant2 most (0.119 to 0.091 mean RMSE at 32^3), but
-the tilted plate at h = 0.25 is 0.039 under the truth at 32^3, outside the plate goal's 0.03.
+Measured in BENCHMARKS.md ("The area-tensor summary", "Stop 25").
 """
 
 from __future__ import annotations

@@ -5,9 +5,9 @@
 // atomics). u_mode 0: level 0, which stays in its fixed-point sums, only listed (level 1's
 // pass lists it where there is a level 1). Else the
 // next level from the one below (2x2x2 children; missing children count as 0), from the
-// fixed-point sums (u_mode 1) or a float level (u_mode 2). Areas are in units of the level's
-// cell face (children / 4), moments about the coarse low corner in coarse cells. Mirrors
-// aogpu.reference.propagate.pool.
+// fixed-point sums (u_mode 1) or a float level (u_mode 2). Areas, S and T are in units of the
+// level's cell face (children / 4), moments about the coarse low corner in coarse cells. Mirrors
+// aogpu.reference.propagate_tensor.pool_tensor.
 #include "bake/solid_angle_level.glsl"
 
 #include "bake/cell_group.glsl"
@@ -41,7 +41,7 @@ void main()
         appendSource(cell, float(sums[SA_SUMS_UVEC4S * cell].w));
         return;
     }
-    vec4 p = vec4(0.0), n = vec4(0.0), m = vec4(0.0);
+    vec4 p = vec4(0.0), n = vec4(0.0), t = vec4(0.0), m = vec4(0.0);
     for (int i = 0; i < 8; ++i) {
         ivec3 shift = ivec3(i & 1, (i >> 1) & 1, i >> 2);
         ivec3 f = 2 * c + shift;
@@ -52,15 +52,17 @@ void main()
         if (u_mode == 1)
             child = SA_FIXED_CELL(sums, idx, u_inv_fixed_scale);
         else
-            child = LevelCell(fine[3 * idx], fine[3 * idx + 1], fine[3 * idx + 2]);
+            child = SA_FLOAT_CELL(fine, idx);
         if (u_mode == 1 && child.p.w > 0.0)
             sources0[atomicAdd(n_sources0, 1u)] = uint(idx);
         p += child.p * 0.25;
         n += child.n * 0.25;
+        t += child.t * 0.25;
         m.xyz += (child.m.xyz + child.p.w * vec3(shift)) * 0.125;
     }
-    coarse[3 * cell] = p;
-    coarse[3 * cell + 1] = n;
-    coarse[3 * cell + 2] = m;
+    coarse[4 * cell] = p;
+    coarse[4 * cell + 1] = n;
+    coarse[4 * cell + 2] = t;
+    coarse[4 * cell + 3] = m;
     appendSource(cell, p.w);
 }

@@ -24,7 +24,7 @@ layout(local_size_x = 64) in;
 #ifndef SA_FIXED_SOURCES
 #define SA_FIXED_SOURCES 0   // level 0: the seeds' fixed-point sums
 #endif
-layout(std430, binding = 0) readonly buffer Level { vec4 src[]; };   // [cell][3]
+layout(std430, binding = 0) readonly buffer Level { vec4 src[]; };   // [cell][4]
 layout(std430, binding = 4) readonly buffer Sums { uvec4 sums[]; };   // [cell][SA_SUMS_UVEC4S]
 layout(std430, binding = 1) readonly buffer Offsets { ivec4 offsets[]; };
 layout(std430, binding = 2) buffer Parts { SolidAnglePart parts[]; };  // [receiver]
@@ -100,8 +100,9 @@ void addDirection(int r, int axis, float value)
         atomicAdd(parts[r].dirHigh[axis], high);
 }
 
-// Source j (centroid `at` in the cell, source cells; area parts) onto receiver r.
-void addPair(ivec3 j, ivec3 r, vec3 at, vec3 signedArea, vec3 bothSides, vec3 face)
+// Source j (centroid `at` in the cell, source cells; its area vector and tensor in `source`)
+// onto receiver r.
+void addPair(ivec3 j, ivec3 r, vec3 at, LevelCell source, vec3 face)
 {
     ivec3 o = r - u_ratio * j;
     // Toward the source from the receiver's centre, (o + 0.5) / ratio source cells from j.
@@ -112,11 +113,17 @@ void addPair(ivec3 j, ivec3 r, vec3 at, vec3 signedArea, vec3 bothSides, vec3 fa
     vec3 w = offset * u_cell;
     float r2 = dot(w, w);
     vec3 q = vec3(r2) + u_reg * u_face0;
-    vec3 k = face * w / (q * sqrt(q));
-    float kd = dot(k, signedArea);
-    float km = dot(abs(k), bothSides);
-    float f = min((max(0.0, -kd) + km) * weight, SA_OCTANT_SR);
-    float b = min((max(0.0, kd) + km) * weight, SA_OCTANT_SR);
+    vec3 den = q * sqrt(q);
+    // The net area's projection, and the absolute one the tensor bounds, sqrt(S u^T T u) with
+    // u = face * w, seen through the regularised kernel (den averaged over the axes: the
+    // cells are near-cubic); never below the net. Front and back share what is not net.
+    float net = dot(face * w / den, source.p.xyz);
+    vec3 u = face * w;
+    vec3 tDiag = source.n.xyz, tOff = source.t.xyz;
+    float quad = dot(tDiag, u * u) + 2.0 * (tOff.x * u.x * u.y + tOff.y * u.x * u.z + tOff.z * u.y * u.z);
+    float absolute = max(sqrt(max(source.n.w * quad, 0.0)) / ((den.x + den.y + den.z) * (1.0 / 3.0)), abs(net));
+    float f = min(0.5 * (absolute - net) * weight, SA_OCTANT_SR);
+    float b = min(0.5 * (absolute + net) * weight, SA_OCTANT_SR);
     int rec = (r.z * u_rec_res.y + r.y) * u_rec_res.x + r.x;
     // The octant of the direction toward the source (bit set where that component is
     // positive). A source on an octant's boundary plane (within SA_TIE cells: symmetric
@@ -162,11 +169,9 @@ void main()
 #if SA_FIXED_SOURCES
     LevelCell source = SA_FIXED_CELL(sums, cell, u_inv_fixed_scale);
 #else
-    LevelCell source = LevelCell(src[cell * 3], src[cell * 3 + 1], src[cell * 3 + 2]);
+    LevelCell source = SA_FLOAT_CELL(src, cell);
 #endif
     vec3 at = source.m.xyz / source.p.w;   // centroid in the source cell, source cells
-    vec3 signedArea = source.p.xyz - source.n.xyz;
-    vec3 bothSides = min(source.p.xyz, source.n.xyz);
     vec3 face = vec3(u_cell.y * u_cell.z, u_cell.x * u_cell.z, u_cell.x * u_cell.y);
 #if SA_KIND == 2
     // The top level reaches every receiver: the offset table, in chunks along z.
@@ -175,7 +180,7 @@ void main()
     for (int i = first; i < last; ++i) {
         ivec3 r = u_ratio * j + offsets[i].xyz;
         if (all(greaterThanEqual(r, ivec3(0))) && all(lessThan(r, u_rec_res)))
-            addPair(j, r, at, signedArea, bothSides, face);
+            addPair(j, r, at, source, face);
     }
 #else
     // Only receivers within FAR source cells of the centroid have a weight: the ball of
@@ -206,7 +211,7 @@ void main()
             ivec3 r = ivec3(x, y, z);
             if (u_ratio == 1 && r == j)
                 continue;
-            addPair(j, r, at, signedArea, bothSides, face);
+            addPair(j, r, at, source, face);
         }
     }
 #endif

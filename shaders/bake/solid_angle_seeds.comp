@@ -1,8 +1,10 @@
 #version 430
-// Solid-angle propagation, level 0: the clipped area of each triangle in each cell it
-// touches, summed per cell: the cell gets, in fixed point by uint atomicAdd, the positive and
-// negative parts of the clipped area vector (grid units), the area, and area * centroid from
-// the cell's low corner. Mirrors aogpu.reference.propagate.area_seeds. Two passes over the
+// Solid-angle propagation, level 0: the clipped part of each triangle in each cell it
+// touches, summed per cell: the cell gets, in fixed point by uint atomicAdd (two's complement
+// for the signed channels), the part's area vector a (grid units), its area, the area tensor
+// S += |a|, T += a a^T / |a|, and area * centroid from the cell's low corner (the layout of
+// aogpu.solid_angle.VEC4_PER_CELL). Mirrors aogpu.reference.propagate_tensor.tensor_seeds.
+// Two passes over the
 // columns voxeliser's upload (voxelize_columns.comp):
 //   SA_SEED_PASS 0, one invocation per triangle: a triangle strictly inside one cell (most of
 //     a fine mesh's) is added whole, with no clipping; every other triangle's (triangle,
@@ -17,7 +19,7 @@ layout(local_size_x = 64) in;
 
 layout(std430, binding = 2) readonly buffer Triangles { Triangle tris[]; };
 layout(std430, binding = 3) readonly buffer PairStart { uint pairStart[]; };  // F + 1 entries
-layout(std430, binding = 0) buffer Sums { uint sums[]; };                     // [cell][12], fixed point
+layout(std430, binding = 0) buffer Sums { uint sums[]; };                     // [cell][16], fixed point
 #define PAIR_LIST_BINDING 4
 #include "bake/pair_list.glsl"
 
@@ -33,11 +35,13 @@ uniform float u_fixed_scale;
 
 // depthOf(p, axis) comes from bake/voxelize_common.glsl.
 
+// value (either sign) in fixed point, rounded half up: the sums' words are two's complement,
+// so a negative addend wraps as it should, and a signed channel reads back through int().
 void addFixed(int base, int channel, float value)
 {
-    uint q = uint(value * u_fixed_scale + 0.5);
-    if (q != 0u)
-        atomicAdd(sums[base + channel], q);
+    int q = int(floor(value * u_fixed_scale + 0.5));
+    if (q != 0)
+        atomicAdd(sums[base + channel], uint(q));
 }
 
 // One triangle of a (clipped) polygon into its area vector, area and moment.
@@ -50,23 +54,34 @@ void addTriangle(vec3 p0, vec3 p1, vec3 p2, inout vec3 areaVec, inout float area
     moment += ai * (p0 + p1 + p2) * (1.0 / 3.0);
 }
 
+// One part (the triangle's piece in the cell) into the cell's sums: a, A, T and S, moment.
 void addToCell(ivec3 cell, vec3 areaVec, float area, vec3 moment)
 {
     if (area <= 0.0)
         return;
-    int base = ((cell.z * u_res.y + cell.y) * u_res.x + cell.x) * 12;
+    int base = ((cell.z * u_res.y + cell.y) * u_res.x + cell.x) * 16;
+    float s = length(areaVec);
+    float inv = s > 0.0 ? 1.0 / s : 0.0;
+    vec3 tDiag = areaVec * areaVec * inv;
+    vec3 tOff = vec3(areaVec.x * areaVec.y, areaVec.x * areaVec.z, areaVec.y * areaVec.z) * inv;
 #if AO_TWO_SIDED
-    vec3 pos = abs(areaVec), neg = abs(areaVec);
+    // Two coincident faces, a and -a: no net area, the tensor twice.
+    vec3 net = vec3(0.0);
+    tDiag *= 2.0;
+    tOff *= 2.0;
+    s *= 2.0;
 #else
-    vec3 pos = max(areaVec, 0.0), neg = max(-areaVec, 0.0);
+    vec3 net = areaVec;
 #endif
     vec3 m = moment - area * vec3(cell);  // area * (centroid - corner)
     for (int i = 0; i < 3; ++i) {
-        addFixed(base, i, pos[i]);
-        addFixed(base, 4 + i, neg[i]);
-        addFixed(base, 8 + i, max(m[i], 0.0));
+        addFixed(base, i, net[i]);
+        addFixed(base, 4 + i, tDiag[i]);
+        addFixed(base, 8 + i, tOff[i]);
+        addFixed(base, 12 + i, max(m[i], 0.0));
     }
     addFixed(base, 3, area);
+    addFixed(base, 7, s);
 }
 
 // The clipper's polygon: up to 9 corners (a triangle cut by a cell's 6 faces) in named
