@@ -18,6 +18,7 @@ import pytest
 
 import aogpu
 from aogpu import GridError
+from aogpu import options as options_module
 from aogpu.cli import build_parser
 from aogpu.mesh import load_mesh
 from aogpu.options import DEFAULTS, BakeOptions, option_roles, options_table
@@ -119,6 +120,15 @@ def test_key_holds_what_changes_the_result_only():
     for name, value in changed.items():
         differs = base.replace(**{name: value}).key(mesh) != key
         assert differs == (roles[name] in ("grid", "result", "output")), name
+
+
+def test_solid_angle_keys_carry_the_method_s_revision(monkeypatch):
+    # A cache must not serve a solid-angle volume of an older method; sweep keys never change.
+    mesh = load_mesh((np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0.0]]), np.array([[0, 1, 2]])))
+    solid, sweep = BakeOptions(resolution=8, propagation="solid-angle"), BakeOptions(resolution=8)
+    before = solid.key(mesh), sweep.key(mesh)
+    monkeypatch.setattr(options_module, "SOLID_ANGLE_REVISION", options_module.SOLID_ANGLE_REVISION + 1)
+    assert solid.key(mesh) != before[0] and sweep.key(mesh) == before[1]
 
 
 def test_cli_flags_parse_into_options():
