@@ -76,7 +76,7 @@ class BakeOptions:
                                  flag="--keep-self")
     propagation: str = _option(
         "sweep", "result", "how occlusion spreads: sweep (the diagonal sweeps) or solid-angle (the facing "
-                           "surface's solid angle on a pyramid of cells: sees along the axes, 1.3-4.2x the sweep's bake on llvmpipe; "
+                           "surface's solid angle on a pyramid of cells: sees along the axes, 1.4-5.1x the sweep's bake on llvmpipe; "
                            "combine and exclude_self then do not apply)",
         flag="--propagation")
     keep_octants: bool = _option(False, "output", "also return the 8 swept values per cell (AOVolume.octants)")
