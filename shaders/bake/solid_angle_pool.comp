@@ -48,12 +48,21 @@ void main()
         if (any(greaterThanEqual(f, u_fine_res)))
             continue;
         int idx = (f.z * u_fine_res.y + f.y) * u_fine_res.x + f.x;
+        // The child's area first: most cells hold no surface, so the other three vec4 of
+        // a cell whose area is 0 are not read (llvmpipe pays each storage-buffer load per
+        // lane). Such a cell is dropped, as the scatter drops it from its sources: one-sided
+        // it holds nothing else (every channel is at most its area, in grid units, and
+        // rounds to 0 with it); two-sided seeds (S and T doubled) can leave a unit in the
+        // last place of S and T there.
+        float area = u_mode == 1 ? float(sums[SA_SUMS_UVEC4S * idx].w) : fine[4 * idx].w;
+        if (area == 0.0)
+            continue;
         LevelCell child;  // a branch, not a select, so only one of the two is read
         if (u_mode == 1)
             child = SA_FIXED_CELL(sums, idx, u_inv_fixed_scale);
         else
             child = SA_FLOAT_CELL(fine, idx);
-        if (u_mode == 1 && child.p.w > 0.0)
+        if (u_mode == 1)
             sources0[atomicAdd(n_sources0, 1u)] = uint(idx);
         p += child.p * 0.25;
         n += child.n * 0.25;
