@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import argparse
 import csv
+import re
 
 import numpy as np
 import pytest
@@ -13,7 +15,7 @@ import trimesh
 from aogpu.bench.accuracy import PROTOTYPES, errors, goal_check, ground_split, run_plate
 from aogpu.bench import plate
 from aogpu.bench.raycast import bake_raycast, fibonacci_sphere
-from aogpu.cli import main
+from aogpu.cli import build_parser, main
 from aogpu.mesh import load_mesh
 
 
@@ -164,3 +166,12 @@ def test_ground_split_partitions_the_receivers():
     assert got["ground_open_bias"] == pytest.approx(-0.05)
     none = ground_split(est, truth, np.zeros(4, dtype=bool))
     assert none["ground_under_share"] == 0.0 and np.isnan(none["ground_under_rmse"])
+
+
+def test_the_methods_help_names_every_prototype():
+    # The help's list is written out (the CLI does not import the bench to build its parser).
+    sub = next(a for a in build_parser()._actions if isinstance(a, argparse._SubParsersAction))
+    bench = next(a for a in sub.choices["bench"]._actions if isinstance(a, argparse._SubParsersAction))
+    methods = next(a for a in bench.choices["accuracy"]._actions if "--methods" in a.option_strings)
+    words = set(re.findall(r"[\w-]+", methods.help))
+    assert {m.name for m in PROTOTYPES} <= words

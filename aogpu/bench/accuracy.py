@@ -125,11 +125,16 @@ SOLID_ANGLE = Method("solid-angle", "sweep", {"propagation": "solid-angle"})
 #: Numpy-only prototypes, run only when asked for by name (``--methods``): the solid-angle
 #: propagation with the per-axis summary the GPU baked before stop 25 (``summary="axes"``,
 #: :func:`aogpu.reference.propagate.area_seeds`), with the levels composed by distance zone
-#: (``composition="zones"``, :func:`aogpu.reference.propagate.propagate`), and both.
+#: (``composition="zones"``, :func:`aogpu.reference.propagate.propagate`), and both; and the
+#: zones composed near to far by visibility, at the volume's cells or on the GPU's receiver
+#: grids (:mod:`aogpu.reference.propagate_visibility`).
 PROTOTYPES = [Method("solid-angle-axes", "reference", {"propagation": "solid-angle", "summary": "axes"}),
               Method("solid-angle-zones", "reference", {"propagation": "solid-angle", "composition": "zones"}),
               Method("solid-angle-axes-zones", "reference",
-                     {"propagation": "solid-angle", "summary": "axes", "composition": "zones"})]
+                     {"propagation": "solid-angle", "summary": "axes", "composition": "zones"}),
+              Method("solid-angle-visibility", "reference", {"propagation": "solid-angle", "composition": "visibility"}),
+              Method("solid-angle-visibility-levels", "reference",
+                     {"propagation": "solid-angle", "composition": "visibility-levels"})]
 
 #: Bake parameters only the numpy reference has (:func:`aogpu.reference.bake`).
 REFERENCE_ONLY = ("summary", "composition")

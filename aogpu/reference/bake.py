@@ -15,7 +15,7 @@ from ..grid import Resolution
 from ..voxelize import face_normals, grid_vertices
 from ..volume import AOVolume
 from . import propagate as solid_angle
-from . import propagate_tensor
+from . import propagate_tensor, propagate_visibility
 from ..distance import is_closed
 from .distance import distance_field
 from .encode import encode
@@ -27,6 +27,10 @@ from .voxelize import voxelize
 #: (what the GPU bakes since stop 25, :mod:`.propagate_tensor`) and ``axes``, the per-axis
 #: parts the GPU baked before (:func:`.propagate.area_seeds`), kept to compare.
 SUMMARIES = ("tensor", "axes")
+#: Compositions of the reference's solid-angle levels: the GPU's and stop 25's
+#: (:data:`.propagate.COMPOSITIONS`), and the near-to-far visibility prototypes on the tensor
+#: summary (:data:`.propagate_visibility.COMPOSITIONS`).
+COMPOSITIONS = solid_angle.COMPOSITIONS + tuple(propagate_visibility.COMPOSITIONS)
 
 
 def bake(mesh: MeshSource, options: Union[BakeOptions, Resolution, None] = None, *, summary: str = "tensor",
@@ -35,14 +39,16 @@ def bake(mesh: MeshSource, options: Union[BakeOptions, Resolution, None] = None,
 
     The voxeliser sees the same float32 grid-space vertices as the GPU. ``speed`` and
     ``limit`` options (layouts, skipping, memory budget) do not apply to it. ``summary``
-    (one of :data:`SUMMARIES`) and ``composition`` (one of
-    :data:`~aogpu.reference.propagate.COMPOSITIONS`) apply to ``propagation="solid-angle"`` only;
+    (one of :data:`SUMMARIES`) and ``composition`` (one of :data:`COMPOSITIONS`) apply to
+    ``propagation="solid-angle"`` only;
     the GPU bakes ``"tensor"`` and ``"bands"``.
     """
     if summary not in SUMMARIES:
         raise GridError(f"summary must be one of {', '.join(SUMMARIES)}, not {summary!r}")
-    if composition not in solid_angle.COMPOSITIONS:
-        raise GridError(f"composition must be one of {', '.join(solid_angle.COMPOSITIONS)}, not {composition!r}")
+    if composition not in COMPOSITIONS:
+        raise GridError(f"composition must be one of {', '.join(COMPOSITIONS)}, not {composition!r}")
+    if composition in propagate_visibility.COMPOSITIONS and summary != "tensor":
+        raise GridError(f"composition={composition!r} is a prototype on the tensor summary; leave summary at 'tensor'")
     opts = BakeOptions.resolve(options, **overrides)
     for name, value, default in (("summary", summary, "tensor"), ("composition", composition, "bands")):
         if value != default and opts.propagation != "solid-angle":
@@ -56,7 +62,12 @@ def bake(mesh: MeshSource, options: Union[BakeOptions, Resolution, None] = None,
         t0 = time.perf_counter()
         seeds = seeds_of(grid, grid_vertices(grid, m), m.faces, opts.two_sided)
         t1 = time.perf_counter()
-        data = solid_angle.encode(propagate_of(seeds, grid.cell_size, composition=composition))
+        if composition in propagate_visibility.COMPOSITIONS:
+            field = propagate_visibility.propagate_visibility(seeds, grid.cell_size,
+                                                              propagate_visibility.COMPOSITIONS[composition])
+        else:
+            field = propagate_of(seeds, grid.cell_size, composition=composition)
+        data = solid_angle.encode(field)
         t2 = time.perf_counter()
         timings.update(voxelize=t1 - t0, sweep=t2 - t1, encode=0.0, total=t2 - t0)
         settings = opts.metadata(m, "reference")
