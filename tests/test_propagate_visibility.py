@@ -79,14 +79,17 @@ def test_visibility_hides_inside_the_nearer_cap_only():
     assert cap / 4.0 < OCTANT_SR
 
 
+@pytest.mark.parametrize("composition", ["visibility", "visibility-finer"])
 @pytest.mark.parametrize("placement, h", [("above", 0.25), ("above", 0.5), ("tilted", 0.25), ("tilted", 0.5)])
-def test_the_plate_s_zones_add(placement, h):
+def test_the_plate_s_zones_add(placement, h, composition):
     # One surface seen from one side: its near disk and its rings lie in different zones and
     # directions, so they add. The GPU's bands compose them as independent occluders and miss
-    # the truth at h = 0.25 (tests/test_plate.py); the prototype is within the goal's 0.03.
+    # the truth at h = 0.25 (tests/test_plate.py); the prototype is within the goal's 0.03, at
+    # the volume's cells and with levels 2 and up one grid finer than the GPU's. (On the
+    # GPU's own receiver grids it misses h = 0.5: BENCHMARKS.md, "Stop 26".)
     case = plate_case(placement, h)
     mesh = (case.vertices, case.faces)
-    vol = reference_bake(mesh, 32, bounds=case.bounds, propagation="solid-angle", composition="visibility")
+    vol = reference_bake(mesh, 32, bounds=case.bounds, propagation="solid-angle", composition=composition)
     assert abs(evaluate_case(vol, case) - case.truth) < 0.03
 
 

@@ -126,13 +126,15 @@ SOLID_ANGLE = Method("solid-angle", "sweep", {"propagation": "solid-angle"})
 #: propagation with the per-axis summary the GPU baked before stop 25 (``summary="axes"``,
 #: :func:`aogpu.reference.propagate.area_seeds`), with the levels composed by distance zone
 #: (``composition="zones"``, :func:`aogpu.reference.propagate.propagate`), and both; and the
-#: zones composed near to far by visibility, at the volume's cells or on the GPU's receiver
-#: grids (:mod:`aogpu.reference.propagate_visibility`).
+#: zones composed near to far by visibility, at the volume's cells, one grid finer than the
+#: GPU's or on the GPU's receiver grids (:mod:`aogpu.reference.propagate_visibility`).
 PROTOTYPES = [Method("solid-angle-axes", "reference", {"propagation": "solid-angle", "summary": "axes"}),
               Method("solid-angle-zones", "reference", {"propagation": "solid-angle", "composition": "zones"}),
               Method("solid-angle-axes-zones", "reference",
                      {"propagation": "solid-angle", "summary": "axes", "composition": "zones"}),
               Method("solid-angle-visibility", "reference", {"propagation": "solid-angle", "composition": "visibility"}),
+              Method("solid-angle-visibility-finer", "reference",
+                     {"propagation": "solid-angle", "composition": "visibility-finer"}),
               Method("solid-angle-visibility-levels", "reference",
                      {"propagation": "solid-angle", "composition": "visibility-levels"})]
 

@@ -32,7 +32,9 @@ The receivers. The GPU evaluates level l at the cells of level l - 1 and upsampl
 (``receivers="fine"``) every level is evaluated at the volume's own cells, which the GPU cannot
 afford (level l's pairs grow as 2^l). ``receivers="levels"`` keeps the GPU's layout: each level
 at its receiver grid, the nearer zones' sums averaged down to it for the visibility, and the
-zones' sums upsampled and added at the end. Measured in BENCHMARKS.md ("Stop 26").
+zones' sums upsampled and added at the end. ``receivers="finer"`` puts levels 2 and up one grid
+finer than the GPU does (8x their pairs), which keeps the fine layout's accuracy. Measured in
+BENCHMARKS.md ("Stop 26").
 """
 
 from __future__ import annotations
@@ -52,11 +54,13 @@ VARIANCE_WEIGHT = 0.5
 #: The full cap alone gets the plate right on every grid tried and costs surface receivers;
 #: the uniform cap alone the reverse (BENCHMARKS.md): a chosen constant, like the variance's.
 FULL_CAP_WEIGHT = 0.5
-#: Where the receivers are: every level at the volume's cells, or each at the GPU's grid.
-RECEIVERS = ("fine", "levels")
+#: Where the receivers are: every level at the volume's cells; levels 0 and 1 there and level
+#: l >= 2 at the cells of level l - 2 (one grid finer than the GPU's); or each level at the
+#: GPU's grid, the cells of level l - 1.
+RECEIVERS = ("fine", "finer", "levels")
 #: The reference bake's names for this composition (``aogpu.reference.bake(...,
 #: composition=...)``), by receivers.
-COMPOSITIONS = {"visibility": "fine", "visibility-levels": "levels"}
+COMPOSITIONS = {"visibility": "fine", "visibility-finer": "finer", "visibility-levels": "levels"}
 #: Channels of a cell here: :data:`.propagate_tensor.TENSOR_CHANNELS`, then ``A * x_i^2`` per
 #: axis (the second moment of the parts' positions about the cell's low corner, cells).
 CHANNELS = TENSOR_CHANNELS + 3
@@ -205,7 +209,10 @@ def propagate_visibility(seeds: np.ndarray, cell_size: np.ndarray, receivers: st
     for _ in shapes[1:]:
         levels.append(pool_second_moments(levels[-1]))
     top = len(levels) - 1
-    grid_of = (lambda lvl: 0) if receivers == "fine" else (lambda lvl: max(lvl - 1, 0))
+    coarser = {"fine": None, "finer": 2, "levels": 1}[receivers]  # level l on grid l - coarser
+
+    def grid_of(lvl: int) -> int:
+        return 0 if coarser is None else max(lvl - coarser, 0)
     # Each receiver grid's sums of the zones done so far (the fine layout uses grid 0 alone).
     sums = [np.zeros((int(np.prod(s)), _SUM_CHANNELS)) for s in shapes]
 
