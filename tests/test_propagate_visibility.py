@@ -17,8 +17,13 @@ from aogpu.solid_angle import OCTANT_SR, cell_faces, level_shapes
 from aogpu.voxelize import grid_vertices
 
 
-def _spot_seeds(res=12):
-    mesh = load_mesh(trimesh.creation.icosphere(subdivisions=2, radius=0.8))
+def _stretched_seeds(res=(12, 9, 7)):
+    # A stretched sphere off the origin on a non-cubic grid of non-cubic cells: a swapped axis
+    # or face anywhere shows.
+    sphere = trimesh.creation.icosphere(subdivisions=2, radius=0.8)
+    sphere.apply_scale((1.0, 0.6, 1.4))
+    sphere.apply_translation((0.3, -0.2, 0.1))
+    mesh = load_mesh(sphere)
     grid = BakeOptions.resolve(res, propagation="solid-angle").grid(mesh)
     return tensor_seeds(grid, grid_vertices(grid, mesh), mesh.faces), np.asarray(grid.cell_size, float)
 
@@ -28,7 +33,7 @@ def test_the_pairs_are_level_sum_s_without_the_variance(monkeypatch, lvl):
     # On the GPU's receiver grid and with the variance's weight 0, the pairs sum to the landed
     # reference's level, channel by channel: the prototype changes the composition, not the terms.
     monkeypatch.setattr(vis, "VARIANCE_WEIGHT", 0.0)
-    seeds, cell = _spot_seeds()
+    seeds, cell = _stretched_seeds()
     shapes = level_shapes(seeds.shape[:3])
     src = vis.second_moment_seeds(seeds)
     if lvl:
@@ -65,6 +70,7 @@ def test_visibility_hides_inside_the_nearer_cap_only():
     # the same mean resultant (R = 0.9: 4 pi (1 - R)); sources up are hidden, sideways not.
     resultant = 0.9
     cap = 4.0 * np.pi * (1.0 - resultant)
+    assert cap / 4.0 < OCTANT_SR  # so the octants' clamp leaves the front solid angle whole
     nearer = np.zeros((3, 20))
     nearer[:, [2, 3, 6, 7]] = cap / 4.0          # the four octants with y > 0
     nearer[:, 16:19] = [0.0, resultant, 0.0]     # D, and the sum of weights 1
@@ -76,7 +82,16 @@ def test_visibility_hides_inside_the_nearer_cap_only():
     full = vis.FULL_CAP_WEIGHT * 0.5 + (1.0 - vis.FULL_CAP_WEIGHT)  # its solid angle, in caps
     np.testing.assert_allclose(vis.visibility(half, toward), [1.0 - 0.5 / full, 1.0, 1.0], atol=1e-12)
     assert np.all(vis.visibility(np.zeros((3, 20)), toward) == 1.0)  # nothing nearer
-    assert cap / 4.0 < OCTANT_SR
+    # Just inside and just outside the cap's edge (cos = 1 - cap / 2 pi = 2R - 1).
+    edge = np.arccos(2.0 * resultant - 1.0)
+    rim = np.array([[np.sin(a), np.cos(a), 0.0] for a in (edge - 1e-3, edge + 1e-3)])
+    np.testing.assert_allclose(vis.visibility(nearer[:2], rim), [0.0, 1.0], atol=1e-12)
+    # The same nearer faces with no net direction (D = 0, R = 0): the uniform cap is the whole
+    # sphere, so every direction is hidden alike, by the front solid angle over the blended cap.
+    round_ = nearer.copy()
+    round_[:, 16:19] = 0.0
+    whole = vis.FULL_CAP_WEIGHT * cap + (1.0 - vis.FULL_CAP_WEIGHT) * 4.0 * np.pi
+    np.testing.assert_allclose(vis.visibility(round_, toward), 1.0 - cap / whole, atol=1e-12)
 
 
 @pytest.mark.parametrize("composition", ["visibility", "visibility-finer"])
@@ -91,6 +106,19 @@ def test_the_plate_s_zones_add(placement, h, composition):
     mesh = (case.vertices, case.faces)
     vol = reference_bake(mesh, 32, bounds=case.bounds, propagation="solid-angle", composition=composition)
     assert abs(evaluate_case(vol, case) - case.truth) < 0.03
+
+
+def test_on_the_gpu_s_receiver_grids_the_plate_at_h_half_is_missed():
+    # What keeps the prototype off the GPU's layout (each level at the cells of the level
+    # below, upsampled): h = 0.25 holds, h = 0.5 is 0.037 low at 32^3 (measured; pinned).
+    errors = {}
+    for h in (0.25, 0.5):
+        case = plate_case("above", h)
+        vol = reference_bake((case.vertices, case.faces), 32, bounds=case.bounds, propagation="solid-angle",
+                             composition="visibility-levels")
+        errors[h] = evaluate_case(vol, case) - case.truth
+    assert abs(errors[0.25]) < 0.03
+    assert errors[0.5] == pytest.approx(-0.037, abs=0.005)
 
 
 def test_a_plate_behind_another_is_hidden():

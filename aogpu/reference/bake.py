@@ -29,8 +29,8 @@ from .voxelize import voxelize
 SUMMARIES = ("tensor", "axes")
 #: Compositions of the reference's solid-angle levels: the GPU's and stop 25's
 #: (:data:`.propagate.COMPOSITIONS`), and the near-to-far visibility prototypes on the tensor
-#: summary (:data:`.propagate_visibility.COMPOSITIONS`).
-COMPOSITIONS = solid_angle.COMPOSITIONS + tuple(propagate_visibility.COMPOSITIONS)
+#: summary (:data:`.propagate_visibility.COMPOSITION_RECEIVERS`).
+COMPOSITIONS = solid_angle.COMPOSITIONS + tuple(propagate_visibility.COMPOSITION_RECEIVERS)
 
 
 def bake(mesh: MeshSource, options: Union[BakeOptions, Resolution, None] = None, *, summary: str = "tensor",
@@ -38,16 +38,15 @@ def bake(mesh: MeshSource, options: Union[BakeOptions, Resolution, None] = None,
     """Same arguments and result type as :func:`aogpu.bake`, computed in float64 numpy.
 
     The voxeliser sees the same float32 grid-space vertices as the GPU. ``speed`` and
-    ``limit`` options (layouts, skipping, memory budget) do not apply to it. ``summary``
-    (one of :data:`SUMMARIES`) and ``composition`` (one of :data:`COMPOSITIONS`) apply to
-    ``propagation="solid-angle"`` only;
-    the GPU bakes ``"tensor"`` and ``"bands"``.
+    ``limit`` options (layouts, skipping, memory budget) do not apply to it. ``summary`` (one
+    of :data:`SUMMARIES`) and ``composition`` (one of :data:`COMPOSITIONS`) apply to
+    ``propagation="solid-angle"`` only; the GPU bakes ``"tensor"`` and ``"bands"``.
     """
     if summary not in SUMMARIES:
         raise GridError(f"summary must be one of {', '.join(SUMMARIES)}, not {summary!r}")
     if composition not in COMPOSITIONS:
         raise GridError(f"composition must be one of {', '.join(COMPOSITIONS)}, not {composition!r}")
-    if composition in propagate_visibility.COMPOSITIONS and summary != "tensor":
+    if composition in propagate_visibility.COMPOSITION_RECEIVERS and summary != "tensor":
         raise GridError(f"composition={composition!r} is a prototype on the tensor summary; leave summary at 'tensor'")
     opts = BakeOptions.resolve(options, **overrides)
     for name, value, default in (("summary", summary, "tensor"), ("composition", composition, "bands")):
@@ -62,9 +61,9 @@ def bake(mesh: MeshSource, options: Union[BakeOptions, Resolution, None] = None,
         t0 = time.perf_counter()
         seeds = seeds_of(grid, grid_vertices(grid, m), m.faces, opts.two_sided)
         t1 = time.perf_counter()
-        if composition in propagate_visibility.COMPOSITIONS:
-            field = propagate_visibility.propagate_visibility(seeds, grid.cell_size,
-                                                              propagate_visibility.COMPOSITIONS[composition])
+        receivers = propagate_visibility.COMPOSITION_RECEIVERS.get(composition)
+        if receivers is not None:
+            field = propagate_visibility.propagate_visibility(seeds, grid.cell_size, receivers)
         else:
             field = propagate_of(seeds, grid.cell_size, composition=composition)
         data = solid_angle.encode(field)

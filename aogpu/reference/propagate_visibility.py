@@ -12,25 +12,25 @@ summary", "Stop 25"); the direction of each source can.
 What. Zones are those of ``composition="zones"`` (the core inside level 0's NEAR, then the outer
 fade of level l with the inner fade of level l + 1, then the top's outer fade), taken nearest
 first. Within a zone the parts add. Each source of a farther zone is weighed by its visibility
-at the receiver, ``1 - rho`` where its direction falls in the *cap* of the zones before it and
-1 elsewhere. The cap is centred on their direction D; its solid angle lies between that of a
-uniform cap of D's mean resultant length ``R = |D| / sum((F + B) / 2)`` (``4 pi (1 - R)``) and
-their front-facing solid angle as one full cap (:data:`FULL_CAP_WEIGHT`); ``rho`` is how full
-the cap is, their front-facing solid angle over the cap's. Front faces, because they are what
-a receiver outside a closed surface meets first (what lies behind its back faces lies behind
-its front faces too). The hidden parts are removed, so the zones' sums add, and the result
+at the receiver, ``1 - fullness`` where its direction falls in the *cap* of the zones before it
+and 1 elsewhere. The cap is centred on their direction D; its solid angle lies between that of
+a uniform cap of D's mean resultant length ``R = |D| / sum((F + B) / 2)`` (``4 pi (1 - R)``,
+never below the next estimate) and their front-facing solid angle as one full cap
+(:data:`FULL_CAP_WEIGHT`); the fullness is their front-facing solid angle over the cap's. Front
+faces, because they are what a receiver outside a closed surface meets first (what lies behind
+its back faces lies behind its front faces too). The hidden parts are removed, so the zones' sums add, and the result
 encodes as :func:`.propagate.encode`.
 
 The kernel. A pooled cell's surface is spread over the cell; the point kernel at its centroid
 over-states it where the cell is near (for a patch straight ahead, ``r^-3`` averaged over the
 patch is ``(r^2 + tr C)^-1.5`` to second order, ``C`` the covariance of its positions). The
-regulariser ``REG * face0`` gains ``VARIANCE_WEIGHT * tr C`` (mesh units), from a second-moment
-channel per axis that level 0 seeds as its parts' centroids (the spread within a fine cell is
-REG's) and the pool carries.
+regulariser ``REG * face0`` gains ``VARIANCE_WEIGHT * tr C`` (mesh units squared), from a
+second-moment channel per axis that level 0 seeds with each cell's surface at its centroid (no
+spread within a fine cell: that is REG's) and the pool carries.
 
 The receivers. The GPU evaluates level l at the cells of level l - 1 and upsamples; here
 (``receivers="fine"``) every level is evaluated at the volume's own cells, which the GPU cannot
-afford (level l's pairs grow as 2^l). ``receivers="levels"`` keeps the GPU's layout: each level
+afford (8^(l - 1) times the GPU's pairs at level l). ``receivers="levels"`` keeps the GPU's layout: each level
 at its receiver grid, the nearer zones' sums averaged down to it for the visibility, and the
 zones' sums upsampled and added at the end. ``receivers="finer"`` puts levels 2 and up one grid
 finer than the GPU does (8x their pairs), which keeps the fine layout's accuracy. Measured in
@@ -38,6 +38,8 @@ BENCHMARKS.md ("Stop 26").
 """
 
 from __future__ import annotations
+
+from typing import Iterator, Optional
 
 import numpy as np
 
@@ -58,9 +60,9 @@ FULL_CAP_WEIGHT = 0.5
 #: l >= 2 at the cells of level l - 2 (one grid finer than the GPU's); or each level at the
 #: GPU's grid, the cells of level l - 1.
 RECEIVERS = ("fine", "finer", "levels")
-#: The reference bake's names for this composition (``aogpu.reference.bake(...,
-#: composition=...)``), by receivers.
-COMPOSITIONS = {"visibility": "fine", "visibility-finer": "finer", "visibility-levels": "levels"}
+#: The reference bake's compositions (``aogpu.reference.bake(..., composition=...)``) for this
+#: prototype, and the receivers of each.
+COMPOSITION_RECEIVERS = {"visibility": "fine", "visibility-finer": "finer", "visibility-levels": "levels"}
 #: Channels of a cell here: :data:`.propagate_tensor.TENSOR_CHANNELS`, then ``A * x_i^2`` per
 #: axis (the second moment of the parts' positions about the cell's low corner, cells).
 CHANNELS = TENSOR_CHANNELS + 3
@@ -105,13 +107,15 @@ def zones(top: int) -> list[list[tuple[int, str]]]:
     return [[(0, "inner")]] + [[(lvl, "outer"), (lvl + 1, "inner")] for lvl in range(top)] + [[(top, "outer")]]
 
 
-def _ball(radius: float) -> np.ndarray:
+def _cube(radius: float) -> np.ndarray:
+    """Offsets (K, 3) int, (x, y, z), from a point's cell to every cell whose centre can lie
+    within ``radius`` cells of the point."""
     r = int(np.ceil(radius)) + 1
     return np.stack(np.meshgrid(*[np.arange(-r, r + 1)] * 3, indexing="ij"), -1).reshape(-1, 3)[:, ::-1]
 
 
 def source_pairs(src: np.ndarray, lvl: int, top: int, cell0: np.ndarray, rec_shape: tuple, rec_level: int,
-                 fade: str):
+                 fade: str) -> Iterator[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]]:
     """Level ``lvl``'s (receiver, source) pairs in ``fade`` at the receivers of grid
     ``rec_level`` (shape ``rec_shape``), one source at a time: yields the receivers' flat
     indices (P,), front and back solid angle (P,) (band-weighted, clamped to an octant), the
@@ -123,7 +127,7 @@ def source_pairs(src: np.ndarray, lvl: int, top: int, cell0: np.ndarray, rec_sha
     cell = cell0 * 2 ** lvl
     face, face0 = cell_faces(cell), cell_faces(cell0)
     kind = "top" if lvl == top else ("first" if lvl == 0 else "middle")
-    offsets = None if kind == "top" else _ball(FAR * ratio + 1)
+    offsets = None if kind == "top" else _cube(FAR * ratio)
     every = np.stack(np.meshgrid(np.arange(nx), np.arange(ny), np.arange(nz), indexing="ij"), -1).reshape(-1, 3)
     for jz, jy, jx in np.argwhere(src[..., 3] > 0.0):
         values = src[jz, jy, jx]
@@ -132,7 +136,9 @@ def source_pairs(src: np.ndarray, lvl: int, top: int, cell0: np.ndarray, rec_sha
         at = (j + centroid) * ratio  # in receiver cells
         rec = every if offsets is None else np.floor(at).astype(np.int64) + offsets
         rec = rec[np.all((rec >= 0) & (rec < np.array([nx, ny, nz])), axis=1)]
-        if lvl == rec_level:  # the source's own cell is left out, as its taps do
+        # The source's own cell is left out, as its taps do; the top level's taps take every
+        # offset, 0 among them (a one-level pyramid).
+        if lvl == rec_level and kind != "top":
             rec = rec[np.any(rec != j, axis=1)]
         offset = (at - (rec + 0.5)) / ratio  # source cells
         rho = np.sqrt((offset * offset).sum(axis=1))
@@ -155,7 +161,7 @@ def source_pairs(src: np.ndarray, lvl: int, top: int, cell0: np.ndarray, rec_sha
 
 def visibility(nearer: np.ndarray, toward: np.ndarray) -> np.ndarray:
     """The visibility (P,) of sources in directions ``toward`` (P, 3) past the nearer zones'
-    sums ``nearer`` (P, 20) at their receivers: ``1 - rho`` inside the nearer zones' cap,
+    sums ``nearer`` (P, 20) at their receivers: ``1 - fullness`` inside the nearer zones' cap,
     1 outside it (the module's docstring)."""
     front = np.minimum(nearer[:, 0:8], OCTANT_SR).sum(axis=1)
     d, weight = nearer[:, 16:19], nearer[:, 19]
@@ -168,7 +174,8 @@ def visibility(nearer: np.ndarray, toward: np.ndarray) -> np.ndarray:
     return 1.0 - fullness * (cos_toward >= cos_edge)
 
 
-def _add(sums: np.ndarray, flat, front, back, w, share, vis=None) -> None:
+def _add(sums: np.ndarray, flat: np.ndarray, front: np.ndarray, back: np.ndarray, w: np.ndarray,
+         share: np.ndarray, vis: Optional[np.ndarray] = None) -> None:
     """Pairs into per-receiver sums (N, 20), weighed by ``vis``."""
     if vis is not None:
         front, back = front * vis, back * vis

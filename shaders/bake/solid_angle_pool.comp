@@ -7,7 +7,8 @@
 // next level from the one below (2x2x2 children; missing children count as 0), from the
 // fixed-point sums (u_mode 1) or a float level (u_mode 2). Areas, S and T are in units of the
 // level's cell face (children / 4), moments about the coarse low corner in coarse cells. Mirrors
-// aogpu.reference.propagate_tensor.pool_tensor.
+// aogpu.reference.propagate_tensor.pool_tensor, which keeps the children whose area is 0 (see
+// below: they differ by last-place units at most).
 #include "bake/solid_angle_level.glsl"
 
 #include "bake/cell_group.glsl"
@@ -51,9 +52,9 @@ void main()
         // The child's area first: most cells hold no surface, so the other three vec4 of
         // a cell whose area is 0 are not read (llvmpipe pays each storage-buffer load per
         // lane). Such a cell is dropped, as the scatter drops it from its sources: one-sided
-        // it holds nothing else (every channel is at most its area, in grid units, and
-        // rounds to 0 with it); two-sided seeds (S and T doubled) can leave a unit in the
-        // last place of S and T there.
+        // it holds nothing beyond last-place rounding (every channel is at most its area, in
+        // grid units, but each is rounded apart); two-sided seeds (S and T doubled) can leave
+        // a unit in the last place of S and T there.
         float area = u_mode == 1 ? float(sums[SA_SUMS_UVEC4S * idx].w) : fine[4 * idx].w;
         if (area == 0.0)
             continue;
