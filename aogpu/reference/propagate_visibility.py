@@ -18,8 +18,8 @@ a uniform cap of D's mean resultant length ``R = |D| / sum((F + B) / 2)`` (``4 p
 never below the next estimate) and their front-facing solid angle as one full cap
 (:data:`FULL_CAP_WEIGHT`); the fullness is their front-facing solid angle over the cap's. Front
 faces, because they are what a receiver outside a closed surface meets first (what lies behind
-its back faces lies behind its front faces too). The hidden parts are removed, so the zones' sums add, and the result
-encodes as :func:`.propagate.encode`.
+its back faces lies behind its front faces too). The hidden parts are removed, so the zones'
+sums add, and the result encodes as :func:`.propagate.encode`.
 
 The kernel. A pooled cell's surface is spread over the cell; the point kernel at its centroid
 over-states it where the cell is near (for a patch straight ahead, ``r^-3`` averaged over the
@@ -30,9 +30,9 @@ spread within a fine cell: that is REG's) and the pool carries.
 
 The receivers. The GPU evaluates level l at the cells of level l - 1 and upsamples; here
 (``receivers="fine"``) every level is evaluated at the volume's own cells, which the GPU cannot
-afford (8^(l - 1) times the GPU's pairs at level l). ``receivers="levels"`` keeps the GPU's layout: each level
-at its receiver grid, the nearer zones' sums averaged down to it for the visibility, and the
-zones' sums upsampled and added at the end. ``receivers="finer"`` puts levels 2 and up one grid
+afford (8^(l - 1) times the GPU's pairs at level l). ``receivers="levels"`` keeps the GPU's
+layout: each level at its receiver grid, the nearer zones' sums averaged down to it for the
+visibility, and the zones' sums upsampled and added at the end. ``receivers="finer"`` puts levels 2 and up one grid
 finer than the GPU does (8x their pairs), which keeps the fine layout's accuracy. Measured in
 BENCHMARKS.md ("Stop 26").
 """
@@ -232,9 +232,14 @@ def propagate_visibility(seeds: np.ndarray, cell_size: np.ndarray, receivers: st
 
     for index, zone in enumerate(zones(top)):
         parts = []
+        nearer_by_grid: dict[int, np.ndarray] = {}  # a zone's two parts may share a grid
         for lvl, fade in zone:
             g = grid_of(lvl)
-            nearer = nearer_on(g) if index else None  # the core has nothing nearer
+            nearer = None  # the core has nothing nearer
+            if index:
+                nearer = nearer_by_grid.get(g)
+                if nearer is None:
+                    nearer = nearer_by_grid[g] = nearer_on(g)
             part = np.zeros_like(sums[g])
             for flat, front, back, w, share in source_pairs(levels[lvl], lvl, top, cell0, shapes[g], g, fade):
                 _add(part, flat, front, back, w, share, None if nearer is None else visibility(nearer[flat], w))
