@@ -143,7 +143,8 @@ def bake(mesh: MeshSource, options: Union[BakeOptions, Resolution, None] = None,
     if opts.propagation == "solid-angle":
         methods = ("columns", "solid-angle")
         distance_method = sweep_stage.choose_method(ctx, opts.sweep_method) if opts.distance else None
-        data, field = _run_solid_angle(ctx, grid, m, opts.two_sided, timings, distance_method, closed)
+        data, field = _run_solid_angle(ctx, grid, m, opts.two_sided, timings, distance_method, closed,
+                                       opts.composition)
         octants = None
     else:
         methods = (voxelize_stage.choose_method(ctx, opts.voxelize_method),
@@ -234,7 +235,7 @@ def _run_distance(ctx: Context, grid: Grid, m: Mesh, columns, coverage, closed: 
 
 
 def _run_solid_angle(ctx: Context, grid: Grid, m: Mesh, two_sided: bool, timings: dict,
-                     distance_method: Optional[str] = None, closed: bool = False
+                     distance_method: Optional[str] = None, closed: bool = False, composition: str = "bands"
                      ) -> tuple[np.ndarray, Optional[np.ndarray]]:
     """The solid-angle stages under the sweep's stage names: ``voxelize`` the clipped-area sums,
     ``sweep`` the pyramid and its level sums, whose last pass writes the texture (``encode`` 0).
@@ -250,7 +251,7 @@ def _run_solid_angle(ctx: Context, grid: Grid, m: Mesh, two_sided: bool, timings
         with _stage(ctx, timings, "voxelize"):
             sums = propagate_stage.area_sums(ctx, grid, mesh_gpu, two_sided, working)
         with _stage(ctx, timings, "sweep"):
-            texture = propagate_stage.propagate_sums(ctx, grid, sums, working)
+            texture = propagate_stage.propagate_sums(ctx, grid, sums, working, composition)
             resources.append(texture)
         result = None
         if distance_method is not None:

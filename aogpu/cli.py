@@ -344,8 +344,8 @@ def cmd_bench_passes(args: argparse.Namespace) -> int:
     meshes = _bench_meshes(args.meshes, False)
     if args.repeats < 1:
         raise GridError(f"--repeats must be at least 1, got {args.repeats}")
-    print(bench_main(meshes, args.resolutions, args.repeats, args.propagation, args.distance_field,
-                     args.backend))
+    print(bench_main(meshes, args.resolutions, args.repeats, args.backend, propagation=args.propagation,
+                     composition=args.composition, distance=args.distance_field))
     return 0
 
 
@@ -423,8 +423,8 @@ def _default_meshes() -> Path:
 
 
 def cmd_bench_accuracy(args: argparse.Namespace) -> int:
-    from .bench.accuracy import (PLATE_METHODS, PROTOTYPES, Settings, default_methods, find_meshes, run, run_plate,
-                                 select_methods, to_markdown, write_reports)
+    from .bench.accuracy import (PLATE_METHODS, PROTOTYPES, Settings, default_methods, find_meshes, plate_params, run,
+                                 run_plate, select_methods, to_markdown, write_reports)
     from .bench.plate import plate_markdown
     from .gl.context import Context
 
@@ -452,7 +452,7 @@ def cmd_bench_accuracy(args: argparse.Namespace) -> int:
     # The plate test at the resolutions of the goal (32 and 64) that this run has; --quick: its own.
     plate_res = [r for r in settings.resolutions if r >= 32] or list(settings.resolutions)
     plate_methods = dict(PLATE_METHODS)
-    plate_methods.update({m.name: m.params for m in PROTOTYPES if any(x.name == m.name for x in methods)})
+    plate_methods.update({m.name: plate_params(m) for m in PROTOTYPES if any(x.name == m.name for x in methods)})
     plate = run_plate(ctx, plate_res, plate_methods, args.plate_phases) if not args.no_plate else None
     paths = write_reports(rows, info, Path(args.out), plate=plate)
     if not args.no_table:
@@ -542,6 +542,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("-r", "--resolutions", type=int, nargs="+", default=[32, 64])
     p.add_argument("-n", "--repeats", type=int, default=5, help="timed bakes after one warm-up (default 5)")
     p.add_argument("--propagation", choices=["sweep", "solid-angle"], default="sweep")
+    p.add_argument("--composition", default="bands",
+                   help="the solid-angle propagation's composition (BakeOptions.composition; default bands)")
     p.add_argument("--distance-field", action="store_true", help="bake the distance field too")
     p.set_defaults(func=cmd_bench_passes)
     p = bench_sub.add_parser("speed", help="stages, dispatch strategies, scaling, skips and cold start")

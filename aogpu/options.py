@@ -33,6 +33,7 @@ from .grid import (COMBINE_MODES, DEFAULT_COMBINE, DEFAULT_EPS, DEFAULT_EXCLUDE_
                    grown_bounds, parse_resolution)
 from .memory import parse_memory_budget
 from .mesh import DEFAULT_ALBEDO
+from .solid_angle import COMPOSITIONS
 from .solid_angle import REVISION as SOLID_ANGLE_REVISION
 
 #: What a field does to a bake. ``grid`` and ``result`` fields change the volume and are in
@@ -79,6 +80,12 @@ class BakeOptions:
                            "surface's solid angle on a pyramid of cells: sees along the axes, 1.4-5.1x the sweep's bake on llvmpipe; "
                            "combine and exclude_self then do not apply)",
         flag="--propagation")
+    composition: str = _option(
+        "bands", "result", "how the solid-angle propagation composes its levels: bands (each level over the "
+                           "coarser ones as independent occluders) or visibility-finer (distance zones summed near to far, "
+                           "each source hidden where nearer zones cover its direction: the plate test within 0.03 "
+                           "where bands miss by 0.04, at 1.6-2.8x the bands' bake on llvmpipe); needs propagation solid-angle",
+        flag="--composition")
     keep_octants: bool = _option(False, "output", "also return the 8 swept values per cell (AOVolume.octants)")
     distance: bool = _option(False, "output",
                              "also bake a distance field on the same grid (AOVolume.distance, mesh units, "
@@ -126,6 +133,11 @@ class BakeOptions:
             raise GridError(f"unknown combine function {self.combine!r}; choose one of {', '.join(COMBINE_MODES)}")
         if self.propagation not in PROPAGATIONS:
             raise GridError(f"unknown propagation {self.propagation!r}; choose one of {', '.join(PROPAGATIONS)}")
+        if self.composition not in COMPOSITIONS:
+            raise GridError(f"unknown composition {self.composition!r}; choose one of {', '.join(COMPOSITIONS)}")
+        if self.composition != "bands" and self.propagation != "solid-angle":
+            raise GridError(f"composition {self.composition!r} composes the solid-angle propagation's levels; "
+                            "pass propagation='solid-angle' (CLI: --propagation solid-angle)")
         if self.keep_octants and self.propagation != "sweep":
             raise GridError(f"propagation {self.propagation!r} has no swept octants to keep; "
                             "bake with keep_octants=False or propagation='sweep'")
@@ -194,6 +206,8 @@ class BakeOptions:
         if self.propagation != "sweep":  # keys of sweep bakes stay what they were
             payload["propagation"] = self.propagation
             payload["revision"] = SOLID_ANGLE_REVISION  # no volume of an older method is served
+        if self.composition != "bands":  # keys of the bands' bakes stay what they were
+            payload["composition"] = self.composition
         if self.distance:  # only when asked, so every key from before stays valid
             payload["distance"] = True
         return hashlib.sha256(json.dumps(payload, sort_keys=True).encode()).hexdigest()
@@ -233,6 +247,8 @@ class BakeOptions:
         }
         if self.propagation != "sweep":  # a volume without the entry was swept (as before it existed)
             settings["propagation"] = self.propagation
+        if self.composition != "bands":
+            settings["composition"] = self.composition
         return settings
 
     def describe(self) -> str:
@@ -240,6 +256,8 @@ class BakeOptions:
         solid-angle propagation, which has no combine function, ``32^3 solid-angle ...``."""
         sides = "two-sided" if self.two_sided else "one-sided"
         spread = self.combine if self.propagation == "sweep" else self.propagation
+        if self.composition != "bands":
+            spread += f"+{self.composition}"
         return (f"{describe_resolution(self.resolution)} {spread} {sides} "
                 f"vox:{self.voxelize_method or 'auto'} sweep:{self.sweep_method or 'auto'}")
 

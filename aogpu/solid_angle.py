@@ -64,7 +64,8 @@ PART_BYTES = 4 * (8 + 8 + 4 + 4)
 #: level 0's source list, and the rest of the pyramid, its source lists, the coarser levels'
 #: sums and their composed results (VEC4_PER_CELL vec4, 1 u32, a level's sums and 5 vec4 per
 #: coarse cell, at most 1/7 of the volume's cells in all; the stage keeps every level's until
-#: the bake ends).
+#: the bake ends). ``composition="visibility-finer"`` needs less: one level sums a cell and a
+#: cap vec4, the grids above them with three total vec4 and the 5 vec4 of their result.
 DEVICE_BYTES_PER_CELL = (4 * SEED_WORDS + 2 * PART_BYTES + 16 + 4
                          + (16 * VEC4_PER_CELL + 4 + PART_BYTES + 16 * 5) // 7)
 #: Receiver offsets one scatter invocation of the top level runs over (the dispatch's z axis
@@ -112,6 +113,45 @@ def fade_mask(rho: np.ndarray, fade: str) -> np.ndarray:
     if fade not in FADES:
         raise ValueError(f"fade must be 'whole' or one of {', '.join(FADES)}, not {fade!r}")
     return (rho < NEAR if fade == "inner" else rho >= NEAR).astype(np.float64)
+
+
+#: How a solid-angle bake composes its levels (``BakeOptions.composition``): ``"bands"``, each
+#: level's band over the coarser ones as independent occluders (the default); or
+#: ``"visibility-finer"``, the distance zones summed from near to far, each source hidden where
+#: the nearer zones' cap covers its direction, level l >= 2 evaluated one grid finer than the
+#: bands' (:func:`receiver_grid`). The names are the reference's
+#: (``aogpu.reference.bake(..., composition=...)``), whose further prototypes the GPU does not bake.
+COMPOSITIONS = ("bands", "visibility-finer")
+#: ``"visibility-finer"``: the weight of a pooled source's positional variance in the kernel's
+#: regulariser (mesh units squared): 1 is the second-order value for a patch straight ahead;
+#: 0.5 is what the plate test wants of the single values tried (0, 0.5, 1; BENCHMARKS.md,
+#: "Stop 26"), so it is a chosen constant, not derived.
+VARIANCE_WEIGHT = 0.5
+#: ``"visibility-finer"``: the nearer zones' cap (its solid angle) between two estimates, their
+#: front-facing solid angle as one full cap (weight 1) and the uniform cap with their mean
+#: resultant (weight 0). The full cap alone gets the plate right on every grid tried and costs
+#: surface receivers; the uniform cap alone the reverse (BENCHMARKS.md): a chosen constant.
+FULL_CAP_WEIGHT = 0.5
+#: ``"visibility-finer"``: the fixed-point scale of its receivers' sums, which on the volume's
+#: grid hold levels 0, 1 and 2 (:func:`receiver_grid`): 3 * MAX_TAPS * OCTANT_SR = 1178 stays
+#: under 2^32 / VISIBILITY_ACC_SCALE (the bands keep a level a sum, ACC_SCALE).
+VISIBILITY_ACC_SCALE = float(1 << 21)
+
+
+def receiver_grid(lvl: int) -> int:
+    """``"visibility-finer"``: the pyramid level whose cells receive level ``lvl``'s sources:
+    the volume's grid for levels 0 to 2, level ``lvl - 2`` above (the bands use ``lvl - 1``)."""
+    return max(lvl - 2, 0)
+
+
+def zones(top: int) -> list[list[tuple[int, str]]]:
+    """The distance zones nearest first, each a list of (level, fade) of a pyramid whose top
+    level is ``top`` (:func:`fade_mask`; a one-level pyramid is one zone): the core inside
+    level 0's NEAR, the outer fade of each level with the inner fade of the next, the top's
+    outer fade."""
+    if top == 0:
+        return [[(0, "whole")]]
+    return [[(0, "inner")]] + [[(lvl, "outer"), (lvl + 1, "inner")] for lvl in range(top)] + [[(top, "outer")]]
 
 
 def band_weight(rho: np.ndarray, kind: str) -> np.ndarray:

@@ -12,7 +12,7 @@ import trimesh
 
 # embreex is in the test extra: a missing Embree is a broken install, so these fail rather than skip.
 
-from aogpu.bench.accuracy import PROTOTYPES, errors, goal_check, ground_split, run_plate
+from aogpu.bench.accuracy import PROTOTYPES, errors, goal_check, ground_split, plate_params, run_plate
 from aogpu.bench import plate
 from aogpu.bench.raycast import bake_raycast, fibonacci_sphere
 from aogpu.cli import build_parser, main
@@ -116,7 +116,7 @@ def test_plate_rows_bake_a_prototype_on_the_cpu(monkeypatch):
     # Two of the sixteen cases (each is a numpy bake of seconds), no GPU context.
     monkeypatch.setattr(plate, "plate_cases", lambda: [plate.plate_case("above", h) for h in (0.5, 2.0)])
     # Every prototype goes to the numpy reference (a GPU bake would need the context).
-    rows = run_plate(None, [16], {m.name: m.params for m in PROTOTYPES})
+    rows = run_plate(None, [16], {m.name: plate_params(m) for m in PROTOTYPES})
     assert [(r["method"], r["height"]) for r in rows] == [(m.name, h) for m in PROTOTYPES for h in (0.5, 2.0)]
     for first, second in zip(rows[::2], rows[1::2]):
         assert first["estimate"] > second["estimate"] > 0.0

@@ -110,16 +110,18 @@ def test_validated_on_construction(changes, message):
 def test_key_holds_what_changes_the_result_only():
     mesh = load_mesh((np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0.0]]), np.array([[0, 1, 2]])))
     base = BakeOptions(resolution=8)
-    key = base.key(mesh)
     roles = option_roles()
     changed = {"resolution": 9, "bounds": [[-1, -1, -1], [2, 2, 2]], "eps": 0.25, "two_sided": True,
                "combine": "average", "exclude_self": False, "keep_octants": True, "distance": True,
                "voxelize_method": "raster", "sweep_method": "planes", "skip_empty": False, "memory_budget": "1G",
-               "albedo": (0.8, 0.2, 0.1), "propagation": "solid-angle"}
+               "albedo": (0.8, 0.2, 0.1), "propagation": "solid-angle", "composition": "visibility-finer"}
     assert set(changed) == {f.name for f in fields(BakeOptions)}  # a new field needs a line here
+    solid = base.replace(propagation="solid-angle")  # what a composition composes
     for name, value in changed.items():
-        differs = base.replace(**{name: value}).key(mesh) != key
+        start = solid if name == "composition" else base
+        differs = start.replace(**{name: value}).key(mesh) != start.key(mesh)
         assert differs == (roles[name] in ("grid", "result", "output")), name
+    assert solid.key(mesh) == solid.replace(composition="bands").key(mesh)  # the default adds nothing
 
 
 def test_solid_angle_keys_carry_the_method_s_revision(monkeypatch):

@@ -96,3 +96,18 @@ def test_solid_angle_plate_misses_as_measured(ctx, key):
     placement, res, h = key
     error = _solid_angle_error(ctx, res, placement, h)
     assert abs(error - SOLID_ANGLE_MISSED[key]) <= 0.01, (key, round(error, 3))
+
+
+@pytest.mark.parametrize("res", [32, 64])
+@pytest.mark.parametrize("placement", PLACEMENTS)
+def test_visibility_composition_plate_within_goal(ctx, res, placement):
+    # composition="visibility-finer" meets the goal in every case, h = 0.25 among them,
+    # where the bands miss it (SOLID_ANGLE_MISSED): measured within 0.016 at 32^3 and 0.007 at
+    # 64^3 on llvmpipe (BENCHMARKS.md, "Stop 27").
+    errors = []
+    for h in HEIGHTS:
+        case = plate_case(placement, h)
+        vol = aogpu.bake((case.vertices, case.faces), res, bounds=case.bounds, context=ctx,
+                         propagation="solid-angle", composition="visibility-finer")
+        errors.append(evaluate_case(vol, case) - square_form_factor(h))
+    assert max(abs(e) for e in errors) <= 0.03, (placement, res, np.round(errors, 3))

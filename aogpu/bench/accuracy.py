@@ -121,6 +121,11 @@ STRONG_BASELINE = "raycast-64@n1"
 
 #: The solid-angle propagation (``bake(propagation="solid-angle")``, :mod:`aogpu.propagate`).
 SOLID_ANGLE = Method("solid-angle", "sweep", {"propagation": "solid-angle"})
+#: The same with its levels composed near to far by visibility, on the GPU
+#: (``composition="visibility-finer"``; the numpy prototype of the same is
+#: ``solid-angle-visibility-finer`` in :data:`PROTOTYPES`).
+SOLID_ANGLE_VISIBILITY = Method("solid-angle+visibility-finer", "sweep",
+                                {"propagation": "solid-angle", "composition": "visibility-finer"})
 
 #: Numpy-only prototypes, run only when asked for by name (``--methods``): the solid-angle
 #: propagation with the per-axis summary the GPU baked before stop 25 (``summary="axes"``,
@@ -139,21 +144,29 @@ PROTOTYPES = [Method("solid-angle-axes", "reference", {"propagation": "solid-ang
               Method("solid-angle-visibility-levels", "reference",
                      {"propagation": "solid-angle", "composition": "visibility-levels"})]
 
-#: Bake parameters only the numpy reference has (:func:`aogpu.reference.bake`).
-REFERENCE_ONLY = ("summary", "composition")
+#: A plate-test parameter (:func:`run_plate`) that sends the bake to the numpy reference
+#: (:func:`aogpu.reference.bake`): a :data:`PROTOTYPES` method's (:func:`plate_params`).
+NUMPY = "numpy"
+
+
+def plate_params(method: Method) -> dict:
+    """``method``'s parameters for :func:`run_plate`: a numpy method's marked :data:`NUMPY`."""
+    return {**method.params, NUMPY: True} if method.family == "reference" else dict(method.params)
 
 #: Methods of the plate test (:mod:`aogpu.bench.plate`), by label: the default, Willmott's
-#: published sweep and the solid-angle propagation.
+#: published sweep and the solid-angle propagation with both its compositions.
 PLATE_METHODS = {DEFAULT_METHOD: {}, "willmott": {"combine": "willmott", "exclude_self": False},
-                 "solid-angle": {"propagation": "solid-angle"}}
+                 SOLID_ANGLE.name: plate_params(SOLID_ANGLE),
+                 SOLID_ANGLE_VISIBILITY.name: plate_params(SOLID_ANGLE_VISIBILITY)}
 
 
 def default_methods(quick: bool = False) -> list[Method]:
     if quick:
         sweeps = [m for m in sweep_variants() if m.name in ("willmott", "willmott-xself", DEFAULT_METHOD)]
-        methods = list(dict.fromkeys(sweeps)) + [SOLID_ANGLE] + raycast_methods((16,))
+        methods = list(dict.fromkeys(sweeps)) + [SOLID_ANGLE, SOLID_ANGLE_VISIBILITY] + raycast_methods((16,))
     else:
-        methods = sweep_variants() + [SOLID_ANGLE] + raycast_methods() + raycast_methods(front_only=True)
+        methods = (sweep_variants() + [SOLID_ANGLE, SOLID_ANGLE_VISIBILITY] + raycast_methods()
+                   + raycast_methods(front_only=True))
         # The lookup offset along the normal, for the published sweep and every baseline.
         methods += [m.with_(offset=off) for off in (0.5, 1.0) for m in methods
                     if m.family == "raycast" or m.name in ("willmott", "willmott-xself", "average", "blend-xself",
@@ -469,7 +482,7 @@ def run_plate(ctx, resolutions: Sequence[int], methods: Optional[dict] = None, p
     from .plate import plate_rows
 
     def bake_fn(vertices, faces, res, bounds, **params):
-        if any(k in params for k in REFERENCE_ONLY):  # a numpy-only prototype (PROTOTYPES)
+        if params.pop(NUMPY, False):  # a numpy-only prototype (PROTOTYPES)
             return reference_bake((vertices, faces), res, bounds=bounds, **params)
         return bake((vertices, faces), res, bounds=bounds, context=ctx, **params)
 

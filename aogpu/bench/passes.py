@@ -23,6 +23,7 @@ import moderngl
 
 from ..bake import bake
 from ..gl.context import Context
+from ..options import DEFAULTS
 
 
 class _TimedProgram:
@@ -106,16 +107,17 @@ def table(times: dict[str, list[float]]) -> str:
     return "\n".join(lines)
 
 
-def main(meshes: Sequence[Path], resolutions: Sequence[int], repeats: int = 5,
-         propagation: str = "sweep", distance: bool = False, backend: Optional[str] = None) -> str:
-    """The report: one table per mesh and resolution, headed by the device."""
+def main(meshes: Sequence[Path], resolutions: Sequence[int], repeats: int = 5, backend: Optional[str] = None,
+         **options) -> str:
+    """The report: one table per mesh and resolution, headed by the device; ``options`` are
+    bake keywords (``propagation="solid-angle"``, ``composition=...``, ``distance=True``)."""
+    shown = ", ".join(f"{k}={v}" for k, v in options.items() if v != getattr(DEFAULTS, k))
     with Context(backend) as ctx:
         out = [f"GL_RENDERER: {ctx.renderer}",
                f"per compute pass, ms summed over each bake's dispatches (glFinish around each), "
-               f"median and min of {repeats} hot bakes; propagation={propagation}"
-               + (", distance=True" if distance else "")]
+               f"median and min of {repeats} hot bakes" + (f"; {shown}" if shown else "")]
         for path in meshes:
             for res in resolutions:
-                times = profile(Path(path), res, ctx, repeats, propagation=propagation, distance=distance)
+                times = profile(Path(path), res, ctx, repeats, **options)
                 out += ["", f"### {Path(path).stem} {res}³", "", table(times)]
         return "\n".join(out)

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import time
-from typing import Any, Union
+from typing import Any, Optional, Union
 
 import numpy as np
 
@@ -34,21 +34,27 @@ COMPOSITIONS = solid_angle.COMPOSITIONS + tuple(propagate_visibility.COMPOSITION
 
 
 def bake(mesh: MeshSource, options: Union[BakeOptions, Resolution, None] = None, *, summary: str = "tensor",
-         composition: str = "bands", **overrides: Any) -> AOVolume:
+         composition: Optional[str] = None, **overrides: Any) -> AOVolume:
     """Same arguments and result type as :func:`aogpu.bake`, computed in float64 numpy.
 
     The voxeliser sees the same float32 grid-space vertices as the GPU. ``speed`` and
     ``limit`` options (layouts, skipping, memory budget) do not apply to it. ``summary`` (one
     of :data:`SUMMARIES`) and ``composition`` (one of :data:`COMPOSITIONS`) apply to
-    ``propagation="solid-angle"`` only; the GPU bakes ``"tensor"`` and ``"bands"``.
+    ``propagation="solid-angle"`` only; the GPU bakes ``"tensor"`` and the compositions of
+    :data:`aogpu.solid_angle.COMPOSITIONS`. ``composition`` None takes the options' (their
+    ``composition`` field), which a prototype's name here overrides.
     """
     if summary not in SUMMARIES:
         raise GridError(f"summary must be one of {', '.join(SUMMARIES)}, not {summary!r}")
+    opts = BakeOptions.resolve(options, **overrides)
+    if composition is None:
+        composition = opts.composition
+    elif opts.composition != "bands" and composition != opts.composition:
+        raise GridError(f"composition={composition!r} contradicts the options' {opts.composition!r}; give one")
     if composition not in COMPOSITIONS:
         raise GridError(f"composition must be one of {', '.join(COMPOSITIONS)}, not {composition!r}")
     if composition in propagate_visibility.COMPOSITION_RECEIVERS and summary != "tensor":
         raise GridError(f"composition={composition!r} is a prototype on the tensor summary; leave summary at 'tensor'")
-    opts = BakeOptions.resolve(options, **overrides)
     for name, value, default in (("summary", summary, "tensor"), ("composition", composition, "bands")):
         if value != default and opts.propagation != "solid-angle":
             raise GridError(f"{name}={value!r} is a solid-angle propagation's; pass propagation='solid-angle'")
@@ -72,7 +78,7 @@ def bake(mesh: MeshSource, options: Union[BakeOptions, Resolution, None] = None,
         settings = opts.metadata(m, "reference")
         if summary != "tensor":
             settings["summary"] = summary
-        if composition != "bands":
+        if composition != "bands":  # the options' own, or a prototype's
             settings["composition"] = composition
         return AOVolume(data=data.astype(np.float32), bounds=grid.bounds.copy(),
                         settings=settings, octants=None, timings=timings)

@@ -1,6 +1,7 @@
-"""Prototype (numpy only, no GPU stage yet): the solid-angle propagation's distance zones
-composed from near to far, each source hidden where a nearer zone already covers the direction
-toward it; every level evaluated at the volume's own cells.
+"""The solid-angle propagation's distance zones composed from near to far, each source hidden
+where a nearer zone already covers the direction toward it. With ``receivers="finer"`` this is
+the numpy mirror of the GPU's ``composition="visibility-finer"`` (:mod:`aogpu.propagate`,
+since stop 27); the other receiver layouts are numpy-only prototypes.
 
 Why. :func:`.propagate.propagate` composes its bands (or zones) as independent occluders,
 ``1 - (1 - a)(1 - b)`` per octant. For one surface seen from one side (a plate, the ground,
@@ -33,8 +34,9 @@ The receivers. The GPU evaluates level l at the cells of level l - 1 and upsampl
 afford (8^(l - 1) times the GPU's pairs at level l). ``receivers="levels"`` keeps the GPU's
 layout: each level at its receiver grid, the nearer zones' sums averaged down to it for the
 visibility, and the zones' sums upsampled and added at the end. ``receivers="finer"`` puts levels 2 and up one grid
-finer than the GPU does (8x their pairs), which keeps the fine layout's accuracy. Measured in
-BENCHMARKS.md ("Stop 26").
+finer than the GPU does (8x their pairs), which keeps the fine layout's accuracy; it is what
+the GPU bakes as ``composition="visibility-finer"``. Measured in BENCHMARKS.md ("Stop 26",
+"Stop 27").
 """
 
 from __future__ import annotations
@@ -43,19 +45,11 @@ from typing import Iterator, Optional
 
 import numpy as np
 
-from ..solid_angle import FAR, OCTANT_SR, REG, TIE, band_weight, cell_faces, fade_mask, level_shapes
+from ..solid_angle import (FAR, FULL_CAP_WEIGHT, OCTANT_SR, REG, TIE, VARIANCE_WEIGHT, band_weight, cell_faces,  # noqa: F401
+                           fade_mask, level_shapes, zones)  # (zones re-exported)
 from .propagate import RESULT_CHANNELS, upsample
 from .propagate_tensor import _MOMENT, TENSOR_CHANNELS, pool_tensor, tensor_facing
 
-#: The weight of a pooled source's positional variance in the kernel's regulariser: 1 is the
-#: second-order value for a patch straight ahead; 0.5 is what the plate test wants of the
-#: single values tried (0, 0.5, 1; BENCHMARKS.md), so it is a chosen constant, not derived.
-VARIANCE_WEIGHT = 0.5
-#: The nearer zones' cap (its solid angle) between two estimates: their front-facing solid
-#: angle as one full cap (weight 1) and the uniform cap with their mean resultant (weight 0).
-#: The full cap alone gets the plate right on every grid tried and costs surface receivers;
-#: the uniform cap alone the reverse (BENCHMARKS.md): a chosen constant, like the variance's.
-FULL_CAP_WEIGHT = 0.5
 #: Where the receivers are: every level at the volume's cells; levels 0 and 1 there and level
 #: l >= 2 at the cells of level l - 2 (one grid finer than the GPU's); or each level at the
 #: GPU's grid, the cells of level l - 1.
@@ -97,14 +91,6 @@ def pool_second_moments(level: np.ndarray) -> np.ndarray:
                 second += (child[..., _SECOND] + 2.0 * shift * child[..., _MOMENT]
                            + shift * shift * child[..., 3:4]) / 16.0
     return np.concatenate([coarse, second], axis=-1)
-
-
-def zones(top: int) -> list[list[tuple[int, str]]]:
-    """The distance zones nearest first, each a list of (level, fade) of a pyramid whose top
-    level is ``top`` (:func:`aogpu.solid_angle.fade_mask`; a one-level pyramid is one zone)."""
-    if top == 0:
-        return [[(0, "whole")]]
-    return [[(0, "inner")]] + [[(lvl, "outer"), (lvl + 1, "inner")] for lvl in range(top)] + [[(top, "outer")]]
 
 
 def _cube(radius: float) -> np.ndarray:

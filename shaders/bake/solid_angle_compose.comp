@@ -51,13 +51,6 @@ uniform ivec3 u_acc_res;
 uniform float u_inv_acc_scale;
 #define SA_OCTANT_SR 1.5707963267948966
 
-// A level's result at one receiver: F per octant (f0: 0-3, f1: 4-7), B (b0, b1), D (xyz, 0).
-// Named vec4s, not an array: llvmpipe keeps small arrays in scratch memory (several times
-// slower here).
-struct Field {
-    vec4 f0, f1, b0, b1, d;
-};
-
 // The coarser result, upsampled trilinearly and clamped at the edges, two ways (the stage
 // picks, aogpu.propagate.sampled_upsampling): SA_SAMPLED 1, by the sampler (LINEAR and
 // CLAMP_TO_EDGE fields), 1.5x faster on llvmpipe, whose filter weighs in fp32 (within 7e-6
@@ -91,17 +84,18 @@ void addScaled(inout Field sum, Field x, float wt)
 }
 #endif
 
-Field fromFixed(uvec4 f0, uvec4 f1, uvec4 b0, uvec4 b1, uvec4 lo, uvec4 hi)
+#ifndef SA_SUM
+#define SA_SUM 0
+#endif
+#if SA_SUM
+// The "visibility-finer" composition: what a nearer zone hides is already out of the sums
+// (solid_angle_scatter.comp), so the receiver grids' sums add.
+Field composed(Field part, Field coarse)
 {
-    ivec4 l = ivec4(lo), h = ivec4(hi);
-    return Field(vec4(f0) * u_inv_acc_scale, vec4(f1) * u_inv_acc_scale,
-                 vec4(b0) * u_inv_acc_scale, vec4(b1) * u_inv_acc_scale,
-                 vec4(directionSum(h.x, l.x), directionSum(h.y, l.y), directionSum(h.z, l.z), 0.0));
+    return Field(part.f0 + coarse.f0, part.f1 + coarse.f1, part.b0 + coarse.b0, part.b1 + coarse.b1,
+                 part.d + coarse.d);
 }
-#define SA_PART(buf, c) fromFixed(buf[SA_PART_UVEC4S * (c)], buf[SA_PART_UVEC4S * (c) + 1], \
-    buf[SA_PART_UVEC4S * (c) + 2], buf[SA_PART_UVEC4S * (c) + 3], buf[SA_PART_UVEC4S * (c) + 4], \
-    buf[SA_PART_UVEC4S * (c) + 5])
-
+#else
 // Per octant, a and c as fractions of the octant's solid angle, independent occluders.
 vec4 union_(vec4 a, vec4 c)
 {
@@ -113,6 +107,7 @@ Field composed(Field part, Field coarse)
     return Field(union_(part.f0, coarse.f0), union_(part.f1, coarse.f1),
                  union_(part.b0, coarse.b0), union_(part.b1, coarse.b1), part.d + coarse.d);
 }
+#endif
 
 void main()
 {
@@ -127,7 +122,7 @@ void main()
 #else
     uint reached = 3u;
 #endif
-    Field part = (reached & 2u) != 0u ? SA_PART(parts, cell) : none;
+    Field part = (reached & 2u) != 0u ? SA_PART(parts, cell, u_inv_acc_scale) : none;
 #if SA_ACC == 1
     // Cell-centred trilinear upsampling by 2, clamped at the edges (reference: upsample): the
     // receiver's centre, (r + 0.5) / 2 coarse cells from the coarse grid's low corner.
@@ -147,7 +142,7 @@ void main()
 #endif
 #endif
 #if SA_LEVEL0
-    part = composed((reached & 1u) != 0u ? SA_PART(level0, cell) : none, part);
+    part = composed((reached & 1u) != 0u ? SA_PART(level0, cell, u_inv_acc_scale) : none, part);
 #endif
 #if SA_ENCODE
     vec4 v0 = min(max(part.f0, part.b0), SA_OCTANT_SR);

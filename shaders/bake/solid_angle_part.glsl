@@ -24,3 +24,21 @@ float directionSum(int high, int low)
 {
     return float(low < 0 ? high - 1 : high) + float(uint(low)) * (1.0 / 4294967296.0);
 }
+
+// A level's result at one receiver: F per octant (f0: 0-3, f1: 4-7), B (b0, b1), D (xyz, 0).
+// Named vec4s, not an array: llvmpipe keeps small arrays in scratch memory (several times
+// slower here).
+struct Field {
+    vec4 f0, f1, b0, b1, d;
+};
+
+// One receiver's sums (6 uvec4) as floats; invScale is 1 / the F and B sums' fixed-point scale.
+Field fromFixed(uvec4 f0, uvec4 f1, uvec4 b0, uvec4 b1, uvec4 lo, uvec4 hi, float invScale)
+{
+    ivec4 l = ivec4(lo), h = ivec4(hi);
+    return Field(vec4(f0) * invScale, vec4(f1) * invScale, vec4(b0) * invScale, vec4(b1) * invScale,
+                 vec4(directionSum(h.x, l.x), directionSum(h.y, l.y), directionSum(h.z, l.z), 0.0));
+}
+#define SA_PART(buf, c, invScale) fromFixed(buf[SA_PART_UVEC4S * (c)], buf[SA_PART_UVEC4S * (c) + 1], \
+    buf[SA_PART_UVEC4S * (c) + 2], buf[SA_PART_UVEC4S * (c) + 3], buf[SA_PART_UVEC4S * (c) + 4], \
+    buf[SA_PART_UVEC4S * (c) + 5], invScale)

@@ -8,7 +8,11 @@
 // fixed-point sums (u_mode 1) or a float level (u_mode 2). Areas, S and T are in units of the
 // level's cell face (children / 4), moments about the coarse low corner in coarse cells. Mirrors
 // aogpu.reference.propagate_tensor.pool_tensor, which keeps the children whose area is 0 (see
-// below: they differ by last-place units at most).
+// below: they differ by last-place units at most). The 4th vec4's w (0 at level 0) carries the
+// surface's second moment for the "visibility-finer" composition: sum over the parts of
+// A * sum_i (cell_i x_i)^2, x from the cell's low corner in cells, cell_i the level's cell edge
+// in mesh units (aogpu.reference.propagate_visibility.pool_second_moments keeps it per axis;
+// its trace is what the kernel uses). Level 0's surface counts at its cell's centroid.
 #include "bake/solid_angle_level.glsl"
 
 #include "bake/cell_group.glsl"
@@ -25,6 +29,7 @@ uniform ivec3 u_fine_res;    // (nx, ny, nz)
 uniform ivec3 u_coarse_res;
 uniform int u_mode;
 uniform float u_inv_fixed_scale;
+uniform vec3 u_fine_cell;    // the finer level's cell edges, mesh units
 
 void appendSource(int cell, float area)
 {
@@ -69,6 +74,12 @@ void main()
         n += child.n * 0.25;
         t += child.t * 0.25;
         m.xyz += (child.m.xyz + child.p.w * vec3(shift)) * 0.125;
+        // About the coarse corner: M2 + 2 s M1 + s^2 A per axis (child cells), in mesh units,
+        // over 4 (areas in the coarse face's units). Level 0: M2 = M1^2 / A.
+        vec3 cell2 = u_fine_cell * u_fine_cell;
+        float second = u_mode == 1 ? dot(cell2, child.m.xyz * child.m.xyz) / child.p.w : child.m.w;
+        vec3 s = vec3(shift);
+        m.w += (second + dot(cell2, 2.0 * s * child.m.xyz + s * s * child.p.w)) * 0.25;
     }
     coarse[4 * cell] = p;
     coarse[4 * cell + 1] = n;

@@ -8,6 +8,10 @@
 // of the same level (u_ratio 1) or of the level below (u_ratio 2). Sums are fixed-point
 // integer atomics (solid_angle_part.glsl), so their order does not change them. Mirrors
 // aogpu.reference.propagate.level_sum, which gathers the same (receiver, source) pairs.
+// SA_VISIBILITY 1 (the "visibility-finer" composition, aogpu.reference.propagate_visibility's
+// source_pairs): only the sources in one fade of the band (u_fade), the kernel widened by each
+// pooled source's positional variance, and each pair weighed by its visibility past the nearer
+// zones' cap at the receiver (u_cap, solid_angle_cap.comp).
 #include "lib/conventions.glsl"
 #include "bake/solid_angle_part.glsl"
 #ifndef SA_REACH_BLOCK
@@ -49,6 +53,16 @@ uniform float u_acc_scale;
 uniform float u_inv_fixed_scale;
 uniform uint u_reach_bit;   // 0: this level's reach is not recorded
 uniform ivec3 u_reach_res;  // blocks along x, y, z
+#ifndef SA_VISIBILITY
+#define SA_VISIBILITY 0
+#endif
+#if SA_VISIBILITY
+uniform int u_fade;               // 1: the band's inner fade (rho < NEAR), 2: its outer, 0: whole
+uniform float u_variance_weight;  // aogpu.solid_angle.VARIANCE_WEIGHT
+uniform bool u_hidden;            // false for the nearest zone, which nothing hides
+// Per receiver, the nearer zones' cap: (fullness * D_hat, cos of its edge's angle).
+uniform sampler3D u_cap;
+#endif
 #define SA_TIE 1e-3
 #define SA_OCTANT_SR 1.5707963267948966
 
@@ -100,19 +114,34 @@ void addDirection(int r, int axis, float value)
         atomicAdd(parts[r].dirHigh[axis], high);
 }
 
+#if SA_VISIBILITY
+// A source toward w (mesh units) past the nearer zones' cap: 1 - fullness inside the cap, 1
+// outside (aogpu.reference.propagate_visibility.visibility). A zero fullness passes all.
+float visibility(vec3 w, vec4 cap)
+{
+    float fullness = length(cap.xyz);
+    return dot(w, cap.xyz) >= cap.w * fullness * length(w) ? 1.0 - fullness : 1.0;
+}
+#endif
+
 // Source j (centroid `at` in the cell, source cells; its area vector and tensor in `source`)
-// onto receiver r.
-void addPair(ivec3 j, ivec3 r, vec3 at, LevelCell source, vec3 face)
+// onto receiver r; `spread` widens the kernel's regulariser (mesh units squared).
+void addPair(ivec3 j, ivec3 r, vec3 at, LevelCell source, vec3 face, float spread)
 {
     ivec3 o = r - u_ratio * j;
     // Toward the source from the receiver's centre, (o + 0.5) / ratio source cells from j.
     vec3 offset = at - (vec3(o) + 0.5) / float(u_ratio);
-    float weight = bandWeight(length(offset));
+    float rho = length(offset);
+    float weight = bandWeight(rho);
+#if SA_VISIBILITY
+    if (u_fade != 0 && (rho < u_near) != (u_fade == 1))
+        return;
+#endif
     if (weight == 0.0)
         return;
     vec3 w = offset * u_cell;
     float r2 = dot(w, w);
-    vec3 q = vec3(r2) + u_reg * u_face0;
+    vec3 q = vec3(r2) + u_reg * u_face0 + spread;
     vec3 den = q * sqrt(q);
     // The net area's projection, and the absolute one the tensor bounds, sqrt(S u^T T u) with
     // u = face * w, seen through the regularised kernel (den averaged over the axes: the
@@ -124,6 +153,13 @@ void addPair(ivec3 j, ivec3 r, vec3 at, LevelCell source, vec3 face)
     float absolute = max(sqrt(max(source.n.w * quad, 0.0)) / ((den.x + den.y + den.z) * (1.0 / 3.0)), abs(net));
     float f = min(0.5 * (absolute - net) * weight, SA_OCTANT_SR);
     float b = min(0.5 * (absolute + net) * weight, SA_OCTANT_SR);
+#if SA_VISIBILITY
+    if (u_hidden) {
+        float seen = visibility(w, texelFetch(u_cap, r, 0));
+        f *= seen;
+        b *= seen;
+    }
+#endif
     int rec = (r.z * u_rec_res.y + r.y) * u_rec_res.x + r.x;
     // The octant of the direction toward the source (bit set where that component is
     // positive). A source on an octant's boundary plane (within SA_TIE cells: symmetric
@@ -153,7 +189,16 @@ void addPair(ivec3 j, ivec3 r, vec3 at, LevelCell source, vec3 face)
         if (sub == 0)
             break;
     }
-    vec3 d = w * (0.5 * (f + b) * inversesqrt(max(r2, 1e-30)));  // w = 0: k = 0, nothing
+#if SA_VISIBILITY
+    // D of the F and B the sums hold (rounded to fixed point, on each of the 2^ties octants):
+    // the cap's mean resultant |D| / sum((F + B) / 2) (solid_angle_cap.comp) then stays exact
+    // where one source makes it 1. From the unrounded f and b, the rounding of a small F and
+    // B moved it by 1e-3 there, and the cap's solid angle by 4 pi times that.
+    float held = 0.5 * float((qf + qb) << ties) / u_acc_scale;
+#else
+    float held = 0.5 * (f + b);
+#endif
+    vec3 d = w * (held * inversesqrt(max(r2, 1e-30)));  // w = 0: k = 0, nothing
     addDirection(rec, 0, d.x);
     addDirection(rec, 1, d.y);
     addDirection(rec, 2, d.z);
@@ -173,6 +218,12 @@ void main()
 #endif
     vec3 at = source.m.xyz / source.p.w;   // centroid in the source cell, source cells
     vec3 face = vec3(u_cell.y * u_cell.z, u_cell.x * u_cell.z, u_cell.x * u_cell.y);
+    float spread = 0.0;  // level 0's surface counts at its centroid (solid_angle_pool.comp)
+#if SA_VISIBILITY && !SA_FIXED_SOURCES
+    // The variance of the surface's positions (the trace, mesh units squared) about its centroid.
+    vec3 mesh = at * u_cell;
+    spread = u_variance_weight * max(source.m.w / source.p.w - dot(mesh, mesh), 0.0);
+#endif
 #if SA_KIND == 2
     // The top level reaches every receiver: the offset table, in chunks along z.
     int first = int(gl_WorkGroupID.z) * u_chunk;
@@ -180,7 +231,7 @@ void main()
     for (int i = first; i < last; ++i) {
         ivec3 r = u_ratio * j + offsets[i].xyz;
         if (all(greaterThanEqual(r, ivec3(0))) && all(lessThan(r, u_rec_res)))
-            addPair(j, r, at, source, face);
+            addPair(j, r, at, source, face, spread);
     }
 #else
     // Only receivers within FAR source cells of the centroid have a weight: the ball of
@@ -211,7 +262,7 @@ void main()
             ivec3 r = ivec3(x, y, z);
             if (u_ratio == 1 && r == j)
                 continue;
-            addPair(j, r, at, source, face);
+            addPair(j, r, at, source, face, spread);
         }
     }
 #endif
