@@ -586,8 +586,8 @@ def build_parser() -> argparse.ArgumentParser:
                                       "term, scene without and with AO")
     p.add_argument("mesh", help="mesh file (OBJ, PLY, STL, OFF, GLB/glTF)")
     p.add_argument("-o", "--out", required=True, help="output PNG")
-    BakeOptions.add_arguments(p, ("resolution", "two_sided", "combine", "exclude_self", "propagation", "albedo",
-                                  "distance"))
+    BakeOptions.add_arguments(p, ("resolution", "two_sided", "combine", "exclude_self", "propagation", "composition",
+                                  "albedo", "distance"))
     p.add_argument("--volume", default=None, metavar="NPZ", help="use a volume saved by aogpu bake instead of baking")
     p.add_argument("--bounce", action="store_true",
                    help="draw the first bounce instead: the scene with AO, with AO + bounce, and the bounce light")

@@ -84,7 +84,7 @@ class BakeOptions:
         "bands", "result", "how the solid-angle propagation composes its levels: bands (each level over the "
                            "coarser ones as independent occluders) or visibility-finer (distance zones summed near to far, "
                            "each source hidden where nearer zones cover its direction: the plate test within 0.03 "
-                           "where bands miss by 0.04, at 1.6-2.8x the bands' bake on llvmpipe); needs propagation solid-angle",
+                           "where bands miss by 0.04, at 1.2-2.4x the bands' bake on llvmpipe); needs propagation solid-angle",
         flag="--composition")
     keep_octants: bool = _option(False, "output", "also return the 8 swept values per cell (AOVolume.octants)")
     distance: bool = _option(False, "output",

@@ -30,6 +30,7 @@ from ..bake import bake
 from ..errors import MeshError
 from ..gl.context import Context
 from ..grid import PROPAGATIONS
+from ..solid_angle import COMPOSITIONS
 from ..groundtruth import MESH_UP, bounce_ground_truth, parse_up
 from ..mesh import DEFAULT_ALBEDO, load_mesh
 from ..options import BakeOptions
@@ -170,12 +171,15 @@ def main(argv: Optional[Sequence[str]] = None, default_meshes: Optional[Path] = 
     parser.add_argument("--no-cache", action="store_true", help="recompute the ground truth")
     parser.add_argument("--propagation", choices=PROPAGATIONS, default="sweep",
                         help="the bake's propagation, which gives the AO term on both sides (default sweep)")
+    parser.add_argument("--composition", choices=COMPOSITIONS, default="bands",
+                        help="the solid-angle propagation's composition (default bands)")
     args = parser.parse_args(argv)
     if not args.key_scale > 0 or (args.key_elevation is not None and not 0 < args.key_elevation < 90):
         parser.error("--key-scale must be > 0 and --key-elevation within (0, 90) degrees")
     lights = scene_lights(args.key_scale, args.key_elevation)
     folder = Path(args.meshes) if args.meshes else (default_meshes or Path("../shared/meshes"))
-    options = BakeOptions(resolution=args.resolution, albedo=(args.albedo,) * 3, propagation=args.propagation)
+    options = BakeOptions(resolution=args.resolution, albedo=(args.albedo,) * 3, propagation=args.propagation,
+                          composition=args.composition)
     rows, renderer = run(find_meshes(folder, args.mesh), options, args.receivers, args.rays,
                          use_cache=not args.no_cache, lights=lights)
     print(to_markdown(rows, renderer, options, args.receivers, args.rays, lights))
