@@ -22,6 +22,7 @@ import numpy as np
 from .errors import AogpuError, GridError, OutputError
 from .interrupt import exit_code, handle_signals, interrupted, stderr_line, test_pause
 from .options import BakeOptions
+from .solid_angle import COMPOSITIONS
 
 
 class _OneLineParser(argparse.ArgumentParser):
@@ -602,7 +603,7 @@ def cmd_view(args: argparse.Namespace) -> int:
 
     return run(args.meshes, size=args.size, window=args.window, up=args.up, resolution=args.resolution,
                screenshot_dir=args.screenshots, frames=args.frames, log=args.log, help_on=not args.no_help,
-               propagation=args.propagation)
+               propagation=args.propagation, composition=args.composition)
 
 
 def _view_resolution(text: str) -> int:
@@ -633,6 +634,9 @@ def _add_view_command(sub) -> None:
                    help="start resolution, one of those the 1-4 keys choose (default 32)")
     p.add_argument("--propagation", choices=["sweep", "solid-angle"], default="sweep",
                    help="start propagation, which the I key switches (default sweep)")
+    p.add_argument("--composition", choices=COMPOSITIONS, default="bands",
+                   help="start composition of the solid-angle propagation, which the I key switches too "
+                        "(default bands)")
     p.add_argument("--screenshots", default=".", metavar="DIR", help="folder the P key writes PNGs to (default .)")
     p.add_argument("--frames", type=int, default=0, help="quit after this many frames (default 0: when closed)")
     p.add_argument("--log", default=None, metavar="JSONL", help="write one JSON line per frame (timings)")

@@ -498,9 +498,16 @@ def test_propagation_key_switches_the_bakes_and_skips_the_octant_slice():
         seen.append(s.slice_mode)
     assert "octant" not in seen and {"off", "W", "direction"} <= set(seen)
     assert not s.needs_bake                               # slices alone bake nothing
+    s.cycle_propagation()                                 # the solid angle composed by visibility
+    assert (s.settings.propagation, s.settings.composition) == ("solid-angle", "visibility-finer")
+    assert s.needs_bake and "visibility-finer" in s.settings.describe()
+    s.process()
+    assert calls[-1][1].composition == "visibility-finer"
     s.cycle_propagation()
-    assert s.settings.propagation == "sweep" and s.needs_bake
+    assert (s.settings.propagation, s.settings.composition) == ("sweep", "bands") and s.needs_bake
     s.set_slice_mode("octant")                            # the sweep's again
+    with pytest.raises(SceneError, match="propagation and composition"):
+        s.set_propagation("sweep", "visibility-finer")
     assert any(k == "I" for k, _ in KEY_HELP)
 
 
@@ -530,4 +537,8 @@ def test_cli_view_starts_with_the_propagation_asked_for(tmp_path):
     assert main(["view", str(mesh_path("teapot")), "--window", "headless", "--size", "160x120",
                  "--frames", "2", "--log", str(log), "-r", "16", "--propagation", "solid-angle"]) == 0
     first = json.loads(log.read_text().splitlines()[0])
-    assert first["settings"].startswith("16^3 solid-angle")
+    assert first["settings"].startswith("16^3 solid-angle ")
+    assert main(["view", str(mesh_path("teapot")), "--window", "headless", "--size", "160x120", "--frames", "2",
+                 "--log", str(log), "-r", "16", "--propagation", "solid-angle", "--composition", "visibility-finer"]) == 0
+    first = json.loads(log.read_text().splitlines()[0])
+    assert first["settings"].startswith("16^3 solid-angle+visibility-finer ")

@@ -189,18 +189,18 @@ def open_window(kind: str, size: tuple[int, int], vsync: bool = False):
 def run(meshes: Sequence[str], size: tuple[int, int] = (1280, 720), window: str = "pyglet",
         up: str = "auto", resolution: int = 32, screenshot_dir: str | Path = ".",
         frames: int = 0, log: Optional[str | Path] = None, help_on: bool = True,
-        propagation: str = "sweep") -> int:
+        propagation: str = "sweep", composition: str = "bands") -> int:
     """Open the viewer on ``meshes`` and run until the window closes (or ``frames`` frames
     have been drawn, when > 0). ``log`` writes one JSON line per frame (frame time, AO,
-    bake-to-screen latency when a change reached the screen). ``propagation`` is the
-    bakes' first (the I key switches it)."""
+    bake-to-screen latency when a change reached the screen). ``propagation`` and
+    ``composition`` are the bakes' first (the I key switches them)."""
     wnd = open_window(window, size)
     ctx = Context.wrap(wnd.ctx)
     state = ViewerState(make_baker(ctx), make_coverage(ctx))
     state.show_help = help_on
     state.set_resolution(resolution)
-    if propagation != state.settings.propagation:
-        state.cycle_propagation()
+    if (propagation, composition) != (state.settings.propagation, state.settings.composition):
+        state.set_propagation(propagation, composition)
     for m in meshes:
         state.load_mesh(m, up=up)
     folder = Path(screenshot_dir)

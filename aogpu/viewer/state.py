@@ -18,16 +18,19 @@ from typing import Callable, Optional, Sequence
 import numpy as np
 
 from ..errors import AogpuError, SceneError
-from ..grid import COMBINE_MODES, PROPAGATIONS, SWEEP_METHODS, VOXELIZE_METHODS, Grid
+from ..grid import COMBINE_MODES, SWEEP_METHODS, VOXELIZE_METHODS, Grid
 from ..mesh import Mesh, load_mesh
 from ..options import BakeOptions
 from ..render.geometry import choose_up
 from ..render.scene import Camera, Ground, Scene, SceneObject, drawn_albedo, placement
 from ..render.transforms import UP_AXES, rotation, transform_points, translation
+from ..solid_angle import COMPOSITIONS
 from ..volume import AOVolume
 
 #: Resolutions the number keys 1-4 choose.
 RESOLUTIONS = (16, 32, 64, 128)
+#: What the I key cycles through: (``BakeOptions.propagation``, ``composition``).
+SPREADS = tuple([("sweep", "bands")] + [("solid-angle", c) for c in COMPOSITIONS])
 #: What the slice shows: nothing, W, the direction toward the occluders, one octant's swept value.
 SLICE_MODES = ("off", "W", "direction", "octant")
 #: World axes a slice can be perpendicular to (in the object's own frame, after its turn).
@@ -333,13 +336,20 @@ class ViewerState:
     def cycle_combine(self) -> None:
         self.set_combine(COMBINE_MODES[(COMBINE_MODES.index(self.settings.combine) + 1) % len(COMBINE_MODES)])
 
-    def cycle_propagation(self) -> None:
-        """Sweep or solid angle (``BakeOptions.propagation``); leaving the sweep leaves the
-        octant slice, which only the sweep's volumes have, for the W slice."""
-        nxt = PROPAGATIONS[(PROPAGATIONS.index(self.settings.propagation) + 1) % len(PROPAGATIONS)]
-        if nxt != "sweep" and self.slice_mode == "octant":
+    def set_propagation(self, propagation: str, composition: str = "bands") -> None:
+        """``BakeOptions.propagation`` and ``composition`` (one of :data:`SPREADS`); leaving
+        the sweep leaves the octant slice, which only the sweep's volumes have, for the W slice."""
+        if (propagation, composition) not in SPREADS:
+            raise SceneError(f"propagation and composition must be one of "
+                             f"{', '.join(f'{p}/{c}' for p, c in SPREADS)}, not {propagation}/{composition}")
+        if propagation != "sweep" and self.slice_mode == "octant":
             self.slice_mode = "W"
-        self._change(propagation=nxt)
+        self._change(propagation=propagation, composition=composition)
+
+    def cycle_propagation(self) -> None:
+        """The next of :data:`SPREADS`: sweep, solid angle, solid angle composed by visibility."""
+        now = (self.settings.propagation, self.settings.composition)
+        self.set_propagation(*SPREADS[(SPREADS.index(now) + 1) % len(SPREADS)])
 
     def toggle_two_sided(self) -> None:
         self._change(two_sided=not self.settings.two_sided)
@@ -609,7 +619,7 @@ KEY_HELP = (
     (", . / M", "move slice / slice moves by itself"),
     ("1 2 3 4", "resolution 16 32 64 128 (re-bakes)"),
     ("C / D", "next combine function / two-sided"),
-    ("I", "propagation: sweep / solid angle (re-bakes; contact shadows)"),
+    ("I", "propagation: sweep / solid angle / solid angle by visibility (re-bakes; contact shadows)"),
     ("G / W / Enter", "voxelise method / sweep method / bake again"),
     ("L / Delete / drop a file", "load next mesh in folder / remove selected / load it"),
     ("P / F / R", "screenshot / frame all / reset camera"),
