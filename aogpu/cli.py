@@ -601,9 +601,11 @@ def build_parser() -> argparse.ArgumentParser:
 def cmd_view(args: argparse.Namespace) -> int:
     from .viewer.app import run
 
+    BakeOptions(propagation=args.propagation, composition=args.composition)  # refused before a window opens
+
     return run(args.meshes, size=args.size, window=args.window, up=args.up, resolution=args.resolution,
                screenshot_dir=args.screenshots, frames=args.frames, log=args.log, help_on=not args.no_help,
-               propagation=args.propagation, composition=args.composition)
+               spread=(args.propagation, args.composition))
 
 
 def _view_resolution(text: str) -> int:

@@ -178,6 +178,7 @@ def propagate(ctx: Context, grid: Grid, mesh_gpu: MeshUpload, two_sided: bool = 
 
 
 def _volume_texture(gl: moderngl.Context, grid: Grid) -> moderngl.Texture3D:
+    """The bake's result texture (RGBA32F, LINEAR, CLAMP_TO_EDGE) on ``grid``, the caller's."""
     texture = gl.texture3d(grid.resolution, 4, dtype="f4")
     texture.filter = (moderngl.LINEAR, moderngl.LINEAR)
     texture.repeat_x = texture.repeat_y = texture.repeat_z = False

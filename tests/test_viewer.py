@@ -431,6 +431,10 @@ def test_cli_view_rejects_bad_options(capsys):
         main(["view", str(mesh_path("teapot")), "-r", "48"])
     assert exc.value.code == 2
     assert "invalid choice" in capsys.readouterr().err
+    # A composition without the solid angle is refused before any window opens.
+    assert main(["view", str(mesh_path("teapot")), "--window", "headless", "--composition", "visibility-finer"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "propagation" in err[0]
 
 
 def test_bounce_key_matches_the_offscreen_renderer_and_changes_the_frame(viewer, ctx, plant_state):

@@ -189,18 +189,19 @@ def open_window(kind: str, size: tuple[int, int], vsync: bool = False):
 def run(meshes: Sequence[str], size: tuple[int, int] = (1280, 720), window: str = "pyglet",
         up: str = "auto", resolution: int = 32, screenshot_dir: str | Path = ".",
         frames: int = 0, log: Optional[str | Path] = None, help_on: bool = True,
-        propagation: str = "sweep", composition: str = "bands") -> int:
+        spread: tuple[str, str] = ("sweep", "bands")) -> int:
     """Open the viewer on ``meshes`` and run until the window closes (or ``frames`` frames
     have been drawn, when > 0). ``log`` writes one JSON line per frame (frame time, AO,
-    bake-to-screen latency when a change reached the screen). ``propagation`` and
-    ``composition`` are the bakes' first (the I key switches them)."""
+    bake-to-screen latency when a change reached the screen). ``spread`` is the bakes' first
+    propagation and composition (one of :data:`~aogpu.viewer.state.SPREADS`; the I key
+    switches them)."""
     wnd = open_window(window, size)
     ctx = Context.wrap(wnd.ctx)
     state = ViewerState(make_baker(ctx), make_coverage(ctx))
     state.show_help = help_on
     state.set_resolution(resolution)
-    if (propagation, composition) != (state.settings.propagation, state.settings.composition):
-        state.set_propagation(propagation, composition)
+    if tuple(spread) != (state.settings.propagation, state.settings.composition):
+        state.set_propagation(*spread)
     for m in meshes:
         state.load_mesh(m, up=up)
     folder = Path(screenshot_dir)

@@ -5,7 +5,8 @@
 // offset table, aogpu.solid_angle.top_offsets), the solid angle of its surface facing that
 // receiver (F) and facing away (B), in the octant of the direction toward it, weighted by the
 // level's distance band; and D, the solid-angle-weighted direction. Receivers are the cells
-// of the same level (u_ratio 1) or of the level below (u_ratio 2). Sums are fixed-point
+// of the same level (u_ratio 1) or of the level below (u_ratio 2; the visibility's levels >= 2:
+// two levels below, u_ratio 4). Sums are fixed-point
 // integer atomics (solid_angle_part.glsl), so their order does not change them. Mirrors
 // aogpu.reference.propagate.level_sum, which gathers the same (receiver, source) pairs.
 // SA_VISIBILITY 1 (the "visibility-finer" composition, aogpu.reference.propagate_visibility's
