@@ -422,7 +422,7 @@ PLOT_METHODS: Optional[tuple[str, ...]] = (
     "willmott", "willmott-xself", "willmott-2s-xself", "average", "average-xself", "max", "blend",
     "blend-xself", "scaled", "scaled-xself", "scaled-xself@n0.5",
     "willmott@n0.5", "raycast-16", "raycast-64", "raycast-256", "raycast-16@n1", "raycast-64@n1",
-    "raycast-256@n1", "raycast-front-64", "solid-angle",
+    "raycast-256@n1", "raycast-front-64", "solid-angle", "solid-angle+visibility-finer",
 )
 
 
