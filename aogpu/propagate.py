@@ -27,8 +27,8 @@ from .grid import PROPAGATIONS, Grid  # noqa: F401  (PROPAGATIONS re-exported)
 from .errors import GridError
 from .solid_angle import (ACC_SCALE, COMPOSITIONS, DEVICE_BYTES_PER_CELL, FAR, FIXED_SCALE, FULL_CAP_WEIGHT, NEAR,
                           PART_BYTES, REACH_BLOCK, REG, SCATTER_CHUNK, SEED_WORDS, SPAN_MARGIN, VARIANCE_WEIGHT,
-                          VEC4_PER_CELL, VISIBILITY_ACC_SCALE, cell_faces, level_shapes, receiver_grid, top_offsets,
-                          zones)
+                          VEC4_PER_CELL, VISIBILITY_ACC_SCALE, cell_faces, kernel_cells, level_shapes, receiver_grid,
+                          top_offsets, zones)
 from .voxelize import MeshUpload, pair_list
 
 #: The stage keeps its working memory on the context for the next bake of the same grid while
@@ -140,7 +140,7 @@ def pyramid(ctx: Context, grid: Grid, sums: moderngl.Buffer,
     count, then the cells' flat indices). Level 0 is ``sums`` itself, in fixed point; the
     others are float buffers of VEC4_PER_CELL vec4 per cell. All but ``sums`` are ``working``'s."""
     shapes = level_shapes(grid.shape)
-    cell = np.asarray(grid.cell_size, dtype=np.float64)
+    cell = kernel_cells(grid.cell_size)  # the scatter's unit, which the second moments use
     shader = ctx.compute("bake/solid_angle_pool.comp")
     shader["u_inv_fixed_scale"].value = 1.0 / FIXED_SCALE
     levels, lists = [sums], []
@@ -194,7 +194,7 @@ class _Scatter:
         self.ctx, self.working, self.sums, self.levels, self.lists = ctx, working, sums, levels, lists
         self.shapes = level_shapes(grid.shape)
         self.top = len(self.shapes) - 1
-        self.cell = np.asarray(grid.cell_size, dtype=np.float64)
+        self.cell = kernel_cells(grid.cell_size)
         self.face0 = cell_faces(self.cell)
         self.args = working.buffer("args", 16)
         self.tables: dict = {}

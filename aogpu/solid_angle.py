@@ -41,8 +41,9 @@ VEC4_PER_CELL = 4
 SEED_WORDS = 4 * VEC4_PER_CELL
 #: Changes with every change of what a solid-angle bake returns for the same input, so a
 #: :class:`~aogpu.cache.BakeCache` never serves a volume of an older method (1: the per-axis
-#: summary, before stop 25; 2: faces on cell planes seeded once, the area tensor).
-REVISION = 2
+#: summary, before stop 25; 2: faces on cell planes seeded once, the area tensor; 3: the
+#: kernels in :func:`kernel_cells`' unit, which changes meshes far from unit size only).
+REVISION = 3
 #: Fixed-point scale of the GPU's atomic sums of clipped area (uint atomics are exact and
 #: portable; float atomics are an NV extension).
 FIXED_SCALE = float(1 << 20)
@@ -78,6 +79,16 @@ SPAN_MARGIN = 0.01
 #: record where their sources can reach (``SA_REACH_BLOCK`` in the shaders), so the last
 #: composition reads no sums in blocks none can.
 REACH_BLOCK = 4
+
+
+def kernel_cells(cell_size) -> np.ndarray:
+    """The cell's edges (3,) in the kernel's unit of length: ``cell_size`` over the power of
+    two nearest its longest edge. A solid angle has no unit, so every kernel works in this one:
+    the scaling is exact (a power of two), so a mesh of usual size gets the same float32 sums
+    bit for bit, and one of any size keeps them in range. In mesh units, a 1e-6 mesh's
+    squared projected areas (~1e-42) flushed to 0 and a 1e20 mesh's overflowed."""
+    c = np.asarray(cell_size, dtype=np.float64)
+    return c / 2.0 ** np.round(np.log2(c.max()))
 
 
 def cell_faces(cell_size) -> np.ndarray:
@@ -123,7 +134,7 @@ def fade_mask(rho: np.ndarray, fade: str) -> np.ndarray:
 #: (``aogpu.reference.bake(..., composition=...)``), whose further prototypes the GPU does not bake.
 COMPOSITIONS = ("bands", "visibility-finer")
 #: ``"visibility-finer"``: the weight of a pooled source's positional variance in the kernel's
-#: regulariser (mesh units squared): 1 is the second-order value for a patch straight ahead;
+#: regulariser (the kernels' unit squared): 1 is the second-order value for a patch straight ahead;
 #: 0.5 is what the plate test wants of the single values tried (0, 0.5, 1; BENCHMARKS.md,
 #: "Stop 26"), so it is a chosen constant, not derived.
 VARIANCE_WEIGHT = 0.5

@@ -14,8 +14,8 @@ from aogpu.options import BakeOptions
 from aogpu import propagate as stage
 from aogpu.reference import propagate_visibility as vis
 from aogpu.reference.propagate_tensor import tensor_seeds
-from aogpu.solid_angle import (FAR, MAX_TAPS, OCTANT_SR, VISIBILITY_ACC_SCALE, level_shapes, receiver_grid, taps,
-                               zones)
+from aogpu.solid_angle import (FAR, MAX_TAPS, OCTANT_SR, VISIBILITY_ACC_SCALE, kernel_cells, level_shapes,
+                               receiver_grid, taps, zones)
 from aogpu.voxelize import grid_vertices, upload
 
 from test_cli import run
@@ -90,7 +90,7 @@ def test_deterministic(ctx):
 
 
 def test_the_pool_carries_the_second_moments(ctx):
-    """The pool's fourth vec4's w: the trace, in mesh units, of the reference's per-axis
+    """The pool's fourth vec4's w: the trace, in the kernels' unit, of the reference's per-axis
     second moments (:func:`~aogpu.reference.propagate_visibility.pool_second_moments`)."""
     mesh, bounds = _sphere()
     m = load_mesh(mesh)
@@ -109,7 +109,7 @@ def test_the_pool_carries_the_second_moments(ctx):
     want = [seeds]
     for _ in got:
         want.append(vis.pool_second_moments(want[-1]))
-    cell = np.asarray(grid.cell_size)
+    cell = kernel_cells(grid.cell_size)  # the kernels' unit of length, the pool's too
     for lvl, (g, w) in enumerate(zip(got, want[1:]), start=1):
         trace = (w[..., vis._SECOND] * (cell * 2 ** lvl) ** 2).sum(axis=-1)
         assert trace.max() > 0

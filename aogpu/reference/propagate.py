@@ -10,7 +10,8 @@ from typing import Optional
 import numpy as np
 
 from ..grid import DIRECTION_EPSILON, Grid
-from ..solid_angle import OCTANT_SR, REG, TIE, band_weight, cell_faces, fade_mask, level_shapes, tap_table, top_taps
+from ..solid_angle import (OCTANT_SR, REG, TIE, band_weight, cell_faces, fade_mask, kernel_cells, level_shapes,
+                           tap_table, top_taps)
 from .voxelize import candidate_pairs
 
 _MAX_PAIRS = 1 << 20
@@ -121,7 +122,7 @@ RESULT_CHANNELS = 20
 def axes_facing(values: np.ndarray, k: np.ndarray, w: np.ndarray, den: np.ndarray, face: np.ndarray
                 ) -> tuple[np.ndarray, np.ndarray]:
     """Unweighted front and back solid angle (P,) of sources summarised by :func:`area_seeds`'
-    ``values`` (P, 12) at mesh-unit offsets ``w`` (P, 3): the net area vector's projection,
+    ``values`` (P, 12) at offsets ``w`` (P, 3) in the cell's unit of length: the net area vector's projection,
     plus each axis' both-sided part ``min(P+, P-)`` seen through ``|k|`` (``k`` (P, 3) the
     per-axis kernel, ``den`` its regularised ``r^3`` per axis, ``face`` the cell's faces)."""
     pos, neg = values[:, 0:3], values[:, 4:7]
@@ -133,8 +134,9 @@ def axes_facing(values: np.ndarray, k: np.ndarray, w: np.ndarray, den: np.ndarra
 def level_sum(src: np.ndarray, cell: np.ndarray, face0: np.ndarray, rec_shape: tuple, ratio: int,
               kind: str, facing=axes_facing, moment: slice = slice(8, 11), fade: str = "whole") -> np.ndarray:
     """One level's part (nz, ny, nx, 20) at the cell centres of the receiver grid ``rec_shape``
-    from the sources of level array ``src`` (cells ``cell`` in mesh units; receivers ``ratio``
-    times finer): per octant of the direction toward the source (bit 0 x, 1 y, 2 z set where
+    from the sources of level array ``src`` (cells ``cell`` in any unit of length:
+    :func:`propagate` passes :func:`aogpu.solid_angle.kernel_cells`'; receivers ``ratio`` times
+    finer): per octant of the direction toward the source (bit 0 x, 1 y, 2 z set where
     that component is positive), the solid angle of the surface facing the receiver (F) and
     facing away (B), and D. ``kind`` picks the band weight; the top level takes every source.
     ``facing`` turns a source's summary into its front and back solid angle (:func:`axes_facing`
@@ -178,7 +180,7 @@ def level_sum(src: np.ndarray, cell: np.ndarray, face0: np.ndarray, rec_shape: t
             offset = jj + c - cen[rows]                      # in source cells
             rho = np.sqrt((offset * offset).sum(axis=1))
             weight = band_weight(rho, kind) * fade_mask(rho, fade)
-            w = offset * cell                                 # mesh units
+            w = offset * cell                                 # the cell's unit
             r2 = (w * w).sum(axis=1)
             den = (r2[:, None] + REG * face0) ** 1.5
             k = face * w / den
@@ -241,7 +243,7 @@ def propagate(seeds: np.ndarray, cell_size: np.ndarray, pool=pool, composition: 
     ``composition`` is one of :data:`COMPOSITIONS`."""
     if composition not in COMPOSITIONS:
         raise ValueError(f"composition must be one of {', '.join(COMPOSITIONS)}, not {composition!r}")
-    cell = np.asarray(cell_size, dtype=np.float64)
+    cell = kernel_cells(cell_size)  # as the GPU: float64 underflows too, at 1e-300
     face0 = cell_faces(cell)
     shapes = level_shapes(seeds.shape[:3])
     levels = [np.asarray(seeds, dtype=np.float64)]

@@ -25,9 +25,10 @@ sums add, and the result encodes as :func:`.propagate.encode`.
 The kernel. A pooled cell's surface is spread over the cell; the point kernel at its centroid
 over-states it where the cell is near (for a patch straight ahead, ``r^-3`` averaged over the
 patch is ``(r^2 + tr C)^-1.5`` to second order, ``C`` the covariance of its positions). The
-regulariser ``REG * face0`` gains ``VARIANCE_WEIGHT * tr C`` (mesh units squared), from a
-second-moment channel per axis that level 0 seeds with each cell's surface at its centroid (no
-spread within a fine cell: that is REG's) and the pool carries.
+regulariser ``REG * face0`` gains ``VARIANCE_WEIGHT * tr C`` (in the kernels' unit squared,
+:func:`aogpu.solid_angle.kernel_cells`), from a second-moment channel per axis that level 0
+seeds with each cell's surface at its centroid (no spread within a fine cell: that is REG's)
+and the pool carries.
 
 The receivers. The GPU evaluates level l at the cells of level l - 1 and upsamples; here
 (``receivers="fine"``) every level is evaluated at the volume's own cells, which the GPU cannot
@@ -46,7 +47,7 @@ from typing import Iterator, Optional
 import numpy as np
 
 from ..solid_angle import (FAR, FULL_CAP_WEIGHT, OCTANT_SR, REG, TIE, VARIANCE_WEIGHT, band_weight, cell_faces,  # noqa: F401
-                           fade_mask, level_shapes, zones)  # (zones re-exported)
+                           fade_mask, kernel_cells, level_shapes, zones)  # (zones re-exported)
 from .propagate import RESULT_CHANNELS, upsample
 from .propagate_tensor import _MOMENT, TENSOR_CHANNELS, pool_tensor, tensor_facing
 
@@ -105,7 +106,7 @@ def source_pairs(src: np.ndarray, lvl: int, top: int, cell0: np.ndarray, rec_sha
     """Level ``lvl``'s (receiver, source) pairs in ``fade`` at the receivers of grid
     ``rec_level`` (shape ``rec_shape``), one source at a time: yields the receivers' flat
     indices (P,), front and back solid angle (P,) (band-weighted, clamped to an octant), the
-    mesh-unit offsets toward the source (P, 3) and its octant shares (P, 8) (ties split as in
+    offsets toward the source (P, 3) in ``cell0``'s unit and its octant shares (P, 8) (ties split as in
     :func:`.propagate.level_sum`, which this matches term by term for ``rec_level`` = ``lvl``
     - 1 or 0 and the variance weight 0)."""
     nz, ny, nx = rec_shape
@@ -196,7 +197,7 @@ def propagate_visibility(seeds: np.ndarray, cell_size: np.ndarray, receivers: st
     :data:`RECEIVERS`."""
     if receivers not in RECEIVERS:
         raise ValueError(f"receivers must be one of {', '.join(RECEIVERS)}, not {receivers!r}")
-    cell0 = np.asarray(cell_size, dtype=np.float64)
+    cell0 = kernel_cells(cell_size)  # as the GPU
     shapes = level_shapes(seeds.shape[:3])
     levels = [second_moment_seeds(np.asarray(seeds, dtype=np.float64))]
     for _ in shapes[1:]:

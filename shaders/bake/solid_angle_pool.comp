@@ -11,7 +11,8 @@
 // below: they differ by last-place units at most). The 4th vec4's w (0 at level 0) carries the
 // surface's second moment for the "visibility-finer" composition: sum over the parts of
 // A * sum_i (cell_i x_i)^2, x from the cell's low corner in cells, cell_i the level's cell edge
-// in mesh units (aogpu.reference.propagate_visibility.pool_second_moments keeps it per axis;
+// in the kernels' unit (aogpu.solid_angle.kernel_cells;
+// aogpu.reference.propagate_visibility.pool_second_moments keeps it per axis;
 // its trace is what the kernel uses). Level 0's surface counts at its cell's centroid.
 #include "bake/solid_angle_level.glsl"
 
@@ -29,7 +30,7 @@ uniform ivec3 u_fine_res;    // (nx, ny, nz)
 uniform ivec3 u_coarse_res;
 uniform int u_mode;
 uniform float u_inv_fixed_scale;
-uniform vec3 u_fine_cell;    // the finer level's cell edges, mesh units
+uniform vec3 u_fine_cell;    // the finer level's cell edges, the kernels' unit
 
 void appendSource(int cell, float area)
 {
@@ -74,7 +75,7 @@ void main()
         n += child.n * 0.25;
         t += child.t * 0.25;
         m.xyz += (child.m.xyz + child.p.w * vec3(shift)) * 0.125;
-        // About the coarse corner: M2 + 2 s M1 + s^2 A per axis (child cells), in mesh units,
+        // About the coarse corner: M2 + 2 s M1 + s^2 A per axis (child cells), in the kernels' unit,
         // over 4 (areas in the coarse face's units). Level 0: M2 = M1^2 / A.
         vec3 cell2 = u_fine_cell * u_fine_cell;
         float second = u_mode == 1 ? dot(cell2, child.m.xyz * child.m.xyz) / child.p.w : child.m.w;

@@ -45,7 +45,7 @@ uniform int u_ratio;
 uniform int u_offsets;
 uniform int u_chunk;
 uniform float u_span;    // receiver cells: ratio * FAR and a margin
-uniform vec3 u_cell;     // source cell size, mesh units
+uniform vec3 u_cell;     // source cell size, the kernels' unit (aogpu.solid_angle.kernel_cells)
 uniform vec3 u_face0;    // level-0 face areas (yz, xz, xy)
 uniform float u_near;
 uniform float u_far;
@@ -116,7 +116,7 @@ void addDirection(int r, int axis, float value)
 }
 
 #if SA_VISIBILITY
-// A source toward w (mesh units) past the nearer zones' cap: 1 - fullness inside the cap, 1
+// A source toward w (the kernels' unit) past the nearer zones' cap: 1 - fullness inside the cap, 1
 // outside (aogpu.reference.propagate_visibility.visibility). A zero fullness passes all.
 float visibility(vec3 w, vec4 cap)
 {
@@ -126,7 +126,7 @@ float visibility(vec3 w, vec4 cap)
 #endif
 
 // Source j (centroid `at` in the cell, source cells; its area vector and tensor in `source`)
-// onto receiver r; `spread` widens the kernel's regulariser (mesh units squared).
+// onto receiver r; `spread` widens the kernel's regulariser (the kernels' unit, squared).
 void addPair(ivec3 j, ivec3 r, vec3 at, LevelCell source, vec3 face, float spread)
 {
     ivec3 o = r - u_ratio * j;
@@ -221,7 +221,8 @@ void main()
     vec3 face = vec3(u_cell.y * u_cell.z, u_cell.x * u_cell.z, u_cell.x * u_cell.y);
     float spread = 0.0;  // level 0's surface counts at its centroid (solid_angle_pool.comp)
 #if SA_VISIBILITY && !SA_FIXED_SOURCES
-    // The variance of the surface's positions (the trace, mesh units squared) about its centroid.
+    // The variance of the surface's positions (the trace, the kernels' unit squared) about its
+    // centroid.
     vec3 mesh = at * u_cell;
     spread = u_variance_weight * max(source.m.w / source.p.w - dot(mesh, mesh), 0.0);
 #endif
