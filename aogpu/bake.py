@@ -13,7 +13,8 @@ from .gl.context import Context, default_context
 from .gl.octants import check_octant_layout
 from .grid import N_OCTANTS, Grid, Resolution
 from .cache import BakeCache
-from .distance import MAX_DISTANCE_RESOLUTION, distance, is_closed, read_distance, upload_distance
+from .distance import (MAX_DISTANCE_RESOLUTION, check_distance_scale, distance, is_closed, read_distance,
+                       upload_distance)
 from .errors import GPUError, GridError
 from .memory import estimate_memory, format_bytes, resolve_budget, with_distance, with_solid_angle
 from .mesh import Mesh, MeshSource, load_mesh
@@ -52,6 +53,7 @@ def check_device(options: BakeOptions, grid: Grid, ctx: Context, *, n_vertices: 
                 f"a distance field at {grid.resolution[0]}x{grid.resolution[1]}x{grid.resolution[2]} is above "
                 f"the largest the distance stage holds ({limit3[0]}x{limit3[1]}x{limit3[2]}); lower the resolution"
             )
+        check_distance_scale(grid)
     need = estimate_memory(grid.resolution, n_vertices, n_faces, keep_octants)
     if options.distance:
         need = with_distance(need, grid.resolution, n_faces)

@@ -51,6 +51,25 @@ def metric_vertices(grid: Grid, grid_vertices: np.ndarray) -> np.ndarray:
 
 #: Largest grid the packed cell words of the propagation hold: 11 bits for x and y, 10 for z.
 MAX_DISTANCE_RESOLUTION = (2048, 2048, 1024)
+#: The field is float32 in mesh units (``AOVolume.distance``): a grid whose smallest cell edge
+#: is below the first, or whose diagonal is above the second, would store distances that
+#: underflow (a 1e-300 mesh: all 0) or overflow (1e140: all inf). Between them a float32 keeps
+#: a thousandth of a cell with room to spare.
+DISTANCE_UNIT_RANGE = (1e-30, 1e30)
+
+
+def check_distance_scale(grid: Grid) -> None:
+    """Refuse a distance field that float32 mesh units cannot hold (:data:`DISTANCE_UNIT_RANGE`)."""
+    lo, hi = DISTANCE_UNIT_RANGE
+    cell = float(np.min(grid.cell_size))
+    extent = np.abs(np.asarray(grid.bounds[1], dtype=np.float64) - grid.bounds[0])
+    diagonal = float(extent.max() * np.sqrt(3.0))  # a bound, without squares that under- or overflow
+    if not (cell >= lo and diagonal <= hi):
+        raise GridError(
+            f"a distance field is stored as float32 in mesh units, which cannot hold this grid's "
+            f"(smallest cell {cell:.3g}, diagonal up to {diagonal:.3g}; the range is {lo:g} to {hi:g}); "
+            "scale the mesh into that range, or bake without distance=True"
+        )
 
 
 def unpack_cells(packed: np.ndarray, grid: Grid) -> np.ndarray:

@@ -370,3 +370,25 @@ def test_too_many_triangles_for_the_metric_texture(ctx, monkeypatch, shared_mesh
     with pytest.raises(GridError, match="GL_MAX_TEXTURE_SIZE"):
         aogpu.bake(mesh, 8, context=ctx, distance=True)
     assert ctx.gl.error == "GL_NO_ERROR"
+
+
+@pytest.mark.parametrize("propagation", ["sweep", "solid-angle"])
+def test_any_mesh_size_float32_holds_gets_its_field_and_the_rest_is_refused(ctx, propagation, shared_meshes):
+    """The field is float32 in mesh units. From 1e-20 to 1e20 a scaled mesh's field is the
+    unscaled one's, scaled (the passes work in cells; measured within 2e-6 cell). A 1e-300 mesh's
+    distances would all underflow to 0 and a 1e140 one's overflow (it was reported as "no cell
+    meets the mesh"): both are refused before anything is baked, with what to do."""
+    import aogpu
+    from aogpu.errors import GridError
+
+    m = aogpu.load_mesh(shared_meshes / "fandisk.obj")
+    base = aogpu.bake(m, 16, context=ctx, distance=True, propagation=propagation)
+    cell = float(np.min(base.bounds[1] - base.bounds[0])) / 16
+    for scale in (1e-20, 1e20):
+        vol = aogpu.bake(aogpu.load_mesh((m.vertices * scale, m.faces)), 16, context=ctx, distance=True,
+                         propagation=propagation)
+        np.testing.assert_allclose(vol.distance / scale, base.distance, rtol=0, atol=1e-5 * cell)
+    for scale in (1e-300, 1e140):
+        with pytest.raises(GridError, match="float32 in mesh units"):
+            aogpu.bake(aogpu.load_mesh((m.vertices * scale, m.faces)), 16, context=ctx, distance=True,
+                       propagation=propagation)
