@@ -543,7 +543,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("-r", "--resolutions", type=int, nargs="+", default=[32, 64])
     p.add_argument("-n", "--repeats", type=int, default=5, help="timed bakes after one warm-up (default 5)")
     p.add_argument("--propagation", choices=["sweep", "solid-angle"], default="sweep")
-    p.add_argument("--composition", default="bands",
+    p.add_argument("--composition", choices=COMPOSITIONS, default="bands",
                    help="the solid-angle propagation's composition (BakeOptions.composition; default bands)")
     p.add_argument("--distance-field", action="store_true", help="bake the distance field too")
     p.set_defaults(func=cmd_bench_passes)

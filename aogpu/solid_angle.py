@@ -65,8 +65,9 @@ PART_BYTES = 4 * (8 + 8 + 4 + 4)
 #: level 0's source list, and the rest of the pyramid, its source lists, the coarser levels'
 #: sums and their composed results (VEC4_PER_CELL vec4, 1 u32, a level's sums and 5 vec4 per
 #: coarse cell, at most 1/7 of the volume's cells in all; the stage keeps every level's until
-#: the bake ends). ``composition="visibility-finer"`` needs less: one level sums a cell and a
-#: cap vec4, the grids above them with three total vec4 and the 5 vec4 of their result.
+#: the bake ends). ``composition="visibility-finer"`` needs less: the volume's grid holds one
+#: receiver's sums (PART_BYTES) and a cap vec4 per cell, the grids above it their sums, a cap,
+#: three total vec4 and the 5 vec4 of their result per (coarser) cell.
 DEVICE_BYTES_PER_CELL = (4 * SEED_WORDS + 2 * PART_BYTES + 16 + 4
                          + (16 * VEC4_PER_CELL + 4 + PART_BYTES + 16 * 5) // 7)
 #: Receiver offsets one scatter invocation of the top level runs over (the dispatch's z axis
