@@ -576,7 +576,8 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--methods", action="append", metavar="LABELS",
                    help="only these methods, comma-separated labels as in the table (e.g. solid-angle,raycast-64@n1); "
                         "also the numpy-only prototypes solid-angle-axes, solid-angle-zones, solid-angle-axes-zones, "
-                        "solid-angle-visibility, solid-angle-visibility-finer, solid-angle-visibility-levels")
+                        "solid-angle-visibility, solid-angle-visibility-finer, solid-angle-visibility-levels, "
+                        "solid-angle-visibility-finer-own")
     b.set_defaults(func=cmd_bench_accuracy)
     # Listed for --help; main() hands their arguments over before parsing.
     bench_sub.add_parser("render", help="render pass with and without the AO term (its own --help)")

@@ -132,7 +132,8 @@ SOLID_ANGLE_VISIBILITY = Method("solid-angle+visibility-finer", "sweep",
 #: :func:`aogpu.reference.propagate.area_seeds`), with the levels composed by distance zone
 #: (``composition="zones"``, :func:`aogpu.reference.propagate.propagate`), and both; and the
 #: zones composed near to far by visibility, at the volume's cells, one grid finer than the
-#: GPU's or on the GPU's receiver grids (:mod:`aogpu.reference.propagate_visibility`).
+#: GPU's or on the GPU's receiver grids (:mod:`aogpu.reference.propagate_visibility`), and the
+#: finer layout with each cell's own surface exact (:mod:`aogpu.reference.own_cell`).
 PROTOTYPES = [Method("solid-angle-axes", "reference", {"propagation": "solid-angle", "summary": "axes"}),
               Method("solid-angle-zones", "reference", {"propagation": "solid-angle", "composition": "zones"}),
               Method("solid-angle-axes-zones", "reference",
@@ -142,7 +143,9 @@ PROTOTYPES = [Method("solid-angle-axes", "reference", {"propagation": "solid-ang
               Method("solid-angle-visibility-finer", "reference",
                      {"propagation": "solid-angle", "composition": "visibility-finer"}),
               Method("solid-angle-visibility-levels", "reference",
-                     {"propagation": "solid-angle", "composition": "visibility-levels"})]
+                     {"propagation": "solid-angle", "composition": "visibility-levels"}),
+              Method("solid-angle-visibility-finer-own", "reference",
+                     {"propagation": "solid-angle", "composition": "visibility-finer-own"})]
 
 #: A plate-test parameter (:func:`run_plate`) that sends the bake to the numpy reference
 #: (:func:`aogpu.reference.bake`): a :data:`PROTOTYPES` method's (:func:`plate_params`).

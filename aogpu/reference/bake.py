@@ -15,7 +15,7 @@ from ..grid import Resolution
 from ..voxelize import face_normals, grid_vertices
 from ..volume import AOVolume
 from . import propagate as solid_angle
-from . import propagate_tensor, propagate_visibility
+from . import own_cell, propagate_tensor, propagate_visibility
 from ..distance import is_closed
 from .distance import distance_field
 from .encode import encode
@@ -69,7 +69,9 @@ def bake(mesh: MeshSource, options: Union[BakeOptions, Resolution, None] = None,
         t1 = time.perf_counter()
         receivers = propagate_visibility.COMPOSITION_RECEIVERS.get(composition)
         if receivers is not None:
-            field = propagate_visibility.propagate_visibility(seeds, grid.cell_size, receivers)
+            own = (own_cell.own_cell_sums(grid, grid_vertices(grid, m), m.faces)
+                   if composition in propagate_visibility.OWN_CELL_COMPOSITIONS else None)
+            field = propagate_visibility.propagate_visibility(seeds, grid.cell_size, receivers, own)
         else:
             field = propagate_of(seeds, grid.cell_size, composition=composition)
         data = solid_angle.encode(field)

@@ -18,14 +18,14 @@ _MAX_PAIRS = 1 << 20
 _MAX_VERTS = 9  # a triangle clipped by a box has at most 9 corners
 
 
-def clip_to_cells(tri: np.ndarray, lo: np.ndarray, closed_top: Optional[np.ndarray] = None
-                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def clip_polygons(tri: np.ndarray, lo: np.ndarray, closed_top: Optional[np.ndarray] = None
+                  ) -> tuple[np.ndarray, np.ndarray]:
     """Triangles (P, 3, 3) clipped to the unit cells with low corners ``lo`` (P, 3), grid
-    coordinates: area vectors (P, 3), areas (P,) and centroids (P, 3) of the clipped polygons
-    (Sutherland-Hodgman against the six faces, like ``clipped`` in ``solid_angle_seeds.comp``).
-    Cells are half-open, ``[lo, lo + 1)``, so a polygon in the plane between two cells is the
-    upper one's alone; ``closed_top`` (P, 3) bool closes a cell's top face on an axis (the
-    grid's last cell, which keeps what lies on the grid's top face)."""
+    coordinates: the polygons' corners (P, 9, 3) and counts (P,) (Sutherland-Hodgman against
+    the six faces, like ``clipped`` in ``solid_angle_seeds.comp``). Cells are half-open,
+    ``[lo, lo + 1)``, so a polygon in the plane between two cells is the upper one's alone;
+    ``closed_top`` (P, 3) bool closes a cell's top face on an axis (the grid's last cell, which
+    keeps what lies on the grid's top face)."""
     n = len(tri)
     rows = np.arange(n)
     poly = np.zeros((n, _MAX_VERTS, 3))
@@ -56,6 +56,15 @@ def clip_to_cells(tri: np.ndarray, lo: np.ndarray, closed_top: Optional[np.ndarr
                 new[rows, slot] = np.where(cross[:, None], point, new[rows, slot])
                 new_count += cross
             poly, count = new, np.minimum(new_count, _MAX_VERTS)
+    return poly, count
+
+
+def clip_to_cells(tri: np.ndarray, lo: np.ndarray, closed_top: Optional[np.ndarray] = None
+                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`clip_polygons`' polygons as area vectors (P, 3), areas (P,) and centroids (P, 3)
+    (grid coordinates; an empty polygon's centroid is its cell's centre)."""
+    n = len(tri)
+    poly, count = clip_polygons(tri, lo, closed_top)
     area_vec = np.zeros((n, 3))
     area = np.zeros(n)
     moment = np.zeros((n, 3))

@@ -57,7 +57,11 @@ from .propagate_tensor import _MOMENT, TENSOR_CHANNELS, pool_tensor, tensor_faci
 RECEIVERS = ("fine", "finer", "levels")
 #: The reference bake's compositions (``aogpu.reference.bake(..., composition=...)``) for this
 #: prototype, and the receivers of each.
-COMPOSITION_RECEIVERS = {"visibility": "fine", "visibility-finer": "finer", "visibility-levels": "levels"}
+COMPOSITION_RECEIVERS = {"visibility": "fine", "visibility-finer": "finer", "visibility-levels": "levels",
+                         "visibility-finer-own": "finer"}
+#: The compositions that also take each cell's own surface, exactly, as the nearest zone
+#: (:mod:`.own_cell`; numpy only).
+OWN_CELL_COMPOSITIONS = ("visibility-finer-own",)
 #: Channels of a cell here: :data:`.propagate_tensor.TENSOR_CHANNELS`, then ``A * x_i^2`` per
 #: axis (the second moment of the parts' positions about the cell's low corner, cells).
 CHANNELS = TENSOR_CHANNELS + 3
@@ -191,10 +195,13 @@ def _downsample(x: np.ndarray, shape: tuple) -> np.ndarray:
     return out / np.maximum(n, 1.0)
 
 
-def propagate_visibility(seeds: np.ndarray, cell_size: np.ndarray, receivers: str = "fine") -> np.ndarray:
+def propagate_visibility(seeds: np.ndarray, cell_size: np.ndarray, receivers: str = "fine",
+                         own: Optional[np.ndarray] = None) -> np.ndarray:
     """The result (nz, ny, nx, 20), as :func:`.propagate.propagate`'s, of tensor seeds
     (nz, ny, nx, 16), the zones composed near to far by visibility; ``receivers`` is one of
-    :data:`RECEIVERS`."""
+    :data:`RECEIVERS`. ``own`` (cells, 20), the sums of each cell's own surface
+    (:func:`.own_cell.own_cell_sums`), joins the volume grid's sums first: nearer than every
+    zone, it hides from the second zone on (the first, within NEAR, is never hidden)."""
     if receivers not in RECEIVERS:
         raise ValueError(f"receivers must be one of {', '.join(RECEIVERS)}, not {receivers!r}")
     cell0 = kernel_cells(cell_size)  # as the GPU
@@ -209,6 +216,8 @@ def propagate_visibility(seeds: np.ndarray, cell_size: np.ndarray, receivers: st
         return 0 if coarser is None else max(lvl - coarser, 0)
     # Each receiver grid's sums of the zones done so far (the fine layout uses grid 0 alone).
     sums = [np.zeros((int(np.prod(s)), _SUM_CHANNELS)) for s in shapes]
+    if own is not None:
+        sums[0] += own
 
     def nearer_on(g: int) -> np.ndarray:
         """The zones done so far on grid g: the finer grids' sums averaged down, and g's own."""

@@ -1,0 +1,126 @@
+"""Prototype (numpy only, no GPU stage yet): the solid angle of each cell's own surface, exact.
+
+Why. Level 0 leaves a cell's own surface out of what its centre sees (a point kernel at the
+surface's centroid would be singular there), and its neighbours' surface at grazing angles
+adds little. Where a model's face passes close to a cell centre the whole half-sphere on that
+side goes missing. fandisk's ground receivers under the model lie on its flat base face; the
+cells just below it saw 0.4 sr of the 5.4 sr of front faces within three cells (BENCHMARKS.md,
+"Stop 27").
+
+What. Every (cell, triangle) part that the seeds clip (:func:`.propagate.clip_polygons`) is
+clipped again by the three planes through the cell's centre, into one polygon per octant of
+directions. Each polygon's solid angle at the centre is exact (Van Oosterom and Strackee, over
+a fan of triangles), and so is its direction integral, the vector solid angle
+``Phi = integral of omega d(omega) = 1/2 sum_i theta_i n_i`` over its edges (Arvo 1995).
+Front faces only (:func:`own_cell_sums`): a receiver outside a closed surface meets them first,
+and the back faces of a cell just inside a surface point out of it, into the hemisphere of a
+receiver on that surface (with them, fandisk's surface receivers went from 0.069 to 0.297).
+The sums are the nearest zone of :func:`.propagate_visibility.propagate_visibility`
+(``own=``; ``aogpu.reference.bake(..., composition="visibility-finer-own")``).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..grid import Grid
+from ..solid_angle import OCTANT_SR
+from .propagate import _MAX_PAIRS, clip_polygons
+from .voxelize import candidate_pairs
+
+#: Per receiver, as the visibility prototype sums its zones: F (8), B (8), D (3), the sum of
+#: (F + B) / 2 (1).
+SUM_CHANNELS = 20
+
+
+def clip_halfspace(poly: np.ndarray, count: np.ndarray, normal: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Polygons (P, 9, 3) with ``count`` (P,) corners clipped to ``normal . x >= 0`` (a plane
+    through the origin): the same shapes. A triangle clipped by a cube and three planes keeps
+    at most 9 corners."""
+    n, max_verts = poly.shape[:2]
+    rows = np.arange(n)
+    dist = poly @ np.asarray(normal, dtype=np.float64)
+    new = np.zeros_like(poly)
+    new_count = np.zeros(n, dtype=np.int64)
+    for i in range(max_verts):
+        valid = i < count
+        j = np.where(i + 1 < count, i + 1, 0)
+        a, b = poly[:, i], poly[rows, j]
+        da, db = dist[:, i], dist[rows, j]
+        keep = valid & (da >= 0.0)
+        slot = np.minimum(new_count, max_verts - 1)
+        new[rows, slot] = np.where(keep[:, None], a, new[rows, slot])
+        new_count += keep
+        cross = valid & ((da >= 0.0) != (db >= 0.0))
+        with np.errstate(invalid="ignore", divide="ignore"):
+            t = np.where(cross, da / np.where(cross, da - db, 1.0), 0.0)
+        point = a + t[:, None] * (b - a)
+        slot = np.minimum(new_count, max_verts - 1)
+        new[rows, slot] = np.where(cross[:, None], point, new[rows, slot])
+        new_count += cross
+    return new, np.minimum(new_count, max_verts)
+
+
+def polygon_solid_angles(poly: np.ndarray, count: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Planar polygons (P, 9, 3) with ``count`` (P,) corners, seen from the origin: the signed
+    solid angle (P,) (> 0 where the polygon's normal, by its winding, points away from the
+    origin: a back face) and the vector solid angle (P, 3), oriented toward the polygon. A
+    polygon with fewer than 3 corners has neither."""
+    n, max_verts = poly.shape[:2]
+    rows = np.arange(n)
+    omega = np.zeros(n)
+    for i in range(1, max_verts - 1):
+        ok = (i + 1) < count
+        a, b, c = poly[:, 0], poly[:, i], poly[:, i + 1]
+        la, lb, lc = (np.linalg.norm(v, axis=1) for v in (a, b, c))
+        num = (a * np.cross(b, c)).sum(axis=1)
+        den = la * lb * lc + (a * b).sum(axis=1) * lc + (a * c).sum(axis=1) * lb + (b * c).sum(axis=1) * la
+        omega += np.where(ok, 2.0 * np.arctan2(num, den), 0.0)
+    vector = np.zeros((n, 3))
+    for i in range(max_verts):
+        ok = (i < count) & (count >= 3)
+        j = np.where(i + 1 < count, i + 1, 0)
+        u, v = poly[:, i], poly[rows, j]
+        u = u / np.maximum(np.linalg.norm(u, axis=1), 1e-300)[:, None]
+        v = v / np.maximum(np.linalg.norm(v, axis=1), 1e-300)[:, None]
+        normal = np.cross(u, v)
+        sine = np.linalg.norm(normal, axis=1)
+        theta = np.arctan2(sine, (u * v).sum(axis=1))
+        vector += np.where(ok[:, None], 0.5 * theta[:, None] * normal / np.maximum(sine, 1e-300)[:, None], 0.0)
+    centre = poly.sum(axis=1) / np.maximum(count, 1)[:, None]
+    vector *= np.where((vector * centre).sum(axis=1) < 0.0, -1.0, 1.0)[:, None]
+    return omega, vector
+
+
+def own_cell_sums(grid: Grid, grid_vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """Per cell of ``grid`` (cells, :data:`SUM_CHANNELS`) float64: the front-facing solid angle
+    of its own surface at its centre per octant (clamped to the octant, as a source is), no
+    back part, the direction sum (half of each polygon's vector solid angle, as a source adds
+    ``(F + B) / 2`` along its direction) and the sum of ``(F + B) / 2``. Mesh units (a solid
+    angle has none; the cells may be anisotropic)."""
+    nx, ny, nz = grid.resolution
+    cells = nx * ny * nz
+    tri_all = np.asarray(grid_vertices, dtype=np.float64)[faces]
+    flat_all, pt_all = candidate_pairs(grid, grid_vertices, faces)
+    size = np.asarray(grid.cell_size, dtype=np.float64)
+    size = size / size.max()  # the cell's shape; its scale does not matter
+    out = np.zeros((cells, SUM_CHANNELS))
+    for start in range(0, len(flat_all), _MAX_PAIRS):  # clipped polygons: bounded memory
+        flat, pt = flat_all[start:start + _MAX_PAIRS], pt_all[start:start + _MAX_PAIRS]
+        cell = np.stack([flat % nx, (flat // nx) % ny, flat // (nx * ny)], axis=1).astype(np.float64)
+        poly, count = clip_polygons(tri_all[pt], cell, cell == np.array([nx, ny, nz]) - 1)
+        around = (poly - (cell + 0.5)[:, None, :]) * size
+        for octant in range(8):
+            signs = np.array([1.0 if (octant >> axis) & 1 else -1.0 for axis in range(3)])
+            part, corners = around, count
+            for axis in range(3):
+                part, corners = clip_halfspace(part, corners, np.eye(3)[axis] * signs[axis])
+            omega, vector = polygon_solid_angles(part, corners)
+            front = np.maximum(-omega, 0.0)
+            out[:, octant] += np.bincount(flat, front, cells)
+            share = np.where(omega < 0.0, 1.0, 0.0)  # front faces' direction only
+            for axis in range(3):
+                out[:, 16 + axis] += np.bincount(flat, 0.5 * vector[:, axis] * share, cells)
+            out[:, 19] += np.bincount(flat, 0.5 * front, cells)
+    out[:, :8] = np.minimum(out[:, :8], OCTANT_SR)
+    return out
