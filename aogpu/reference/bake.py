@@ -65,11 +65,12 @@ def bake(mesh: MeshSource, options: Union[BakeOptions, Resolution, None] = None,
         seeds_of, propagate_of = ((propagate_tensor.tensor_seeds, propagate_tensor.propagate_tensor)
                                   if summary == "tensor" else (solid_angle.area_seeds, solid_angle.propagate))
         t0 = time.perf_counter()
-        seeds = seeds_of(grid, grid_vertices(grid, m), m.faces, opts.two_sided)
+        vertices = grid_vertices(grid, m)
+        seeds = seeds_of(grid, vertices, m.faces, opts.two_sided)
         t1 = time.perf_counter()
         receivers = propagate_visibility.COMPOSITION_RECEIVERS.get(composition)
         if receivers is not None:
-            own = (own_cell.own_cell_sums(grid, grid_vertices(grid, m), m.faces)
+            own = (own_cell.own_cell_sums(grid, vertices, m.faces)
                    if composition in propagate_visibility.OWN_CELL_COMPOSITIONS else None)
             field = propagate_visibility.propagate_visibility(seeds, grid.cell_size, receivers, own)
         else:

@@ -24,8 +24,8 @@ from __future__ import annotations
 import numpy as np
 
 from ..grid import Grid
-from ..solid_angle import OCTANT_SR
-from .propagate import _MAX_PAIRS, clip_polygons
+from ..solid_angle import OCTANT_SR, kernel_cells
+from .propagate import _MAX_PAIRS, clip_by, clip_polygons
 from .voxelize import candidate_pairs
 
 #: Per receiver, as the visibility prototype sums its zones: F (8), B (8), D (3), the sum of
@@ -37,28 +37,8 @@ def clip_halfspace(poly: np.ndarray, count: np.ndarray, normal: np.ndarray) -> t
     """Polygons (P, 9, 3) with ``count`` (P,) corners clipped to ``normal . x >= 0`` (a plane
     through the origin): the same shapes. A triangle clipped by a cube and three planes keeps
     at most 9 corners."""
-    n, max_verts = poly.shape[:2]
-    rows = np.arange(n)
     dist = poly @ np.asarray(normal, dtype=np.float64)
-    new = np.zeros_like(poly)
-    new_count = np.zeros(n, dtype=np.int64)
-    for i in range(max_verts):
-        valid = i < count
-        j = np.where(i + 1 < count, i + 1, 0)
-        a, b = poly[:, i], poly[rows, j]
-        da, db = dist[:, i], dist[rows, j]
-        keep = valid & (da >= 0.0)
-        slot = np.minimum(new_count, max_verts - 1)
-        new[rows, slot] = np.where(keep[:, None], a, new[rows, slot])
-        new_count += keep
-        cross = valid & ((da >= 0.0) != (db >= 0.0))
-        with np.errstate(invalid="ignore", divide="ignore"):
-            t = np.where(cross, da / np.where(cross, da - db, 1.0), 0.0)
-        point = a + t[:, None] * (b - a)
-        slot = np.minimum(new_count, max_verts - 1)
-        new[rows, slot] = np.where(cross[:, None], point, new[rows, slot])
-        new_count += cross
-    return new, np.minimum(new_count, max_verts)
+    return clip_by(poly, count, dist, dist >= 0.0)
 
 
 def polygon_solid_angles(poly: np.ndarray, count: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -102,8 +82,7 @@ def own_cell_sums(grid: Grid, grid_vertices: np.ndarray, faces: np.ndarray) -> n
     cells = nx * ny * nz
     tri_all = np.asarray(grid_vertices, dtype=np.float64)[faces]
     flat_all, pt_all = candidate_pairs(grid, grid_vertices, faces)
-    size = np.asarray(grid.cell_size, dtype=np.float64)
-    size = size / size.max()  # the cell's shape; its scale does not matter
+    size = kernel_cells(grid.cell_size)  # the cell's shape; its scale does not matter
     out = np.zeros((cells, SUM_CHANNELS))
     for start in range(0, len(flat_all), _MAX_PAIRS):  # clipped polygons: bounded memory
         flat, pt = flat_all[start:start + _MAX_PAIRS], pt_all[start:start + _MAX_PAIRS]

@@ -18,6 +18,35 @@ _MAX_PAIRS = 1 << 20
 _MAX_VERTS = 9  # a triangle clipped by a box has at most 9 corners
 
 
+def clip_by(poly: np.ndarray, count: np.ndarray, dist: np.ndarray, inside: np.ndarray
+            ) -> tuple[np.ndarray, np.ndarray]:
+    """One Sutherland-Hodgman step: polygons (P, V, 3) with ``count`` (P,) corners clipped to
+    one plane, ``dist`` (P, V) each corner's signed distance to it and ``inside`` (P, V) the
+    corners kept (the caller decides whether the plane itself is in); the same shapes, at most
+    V corners each."""
+    n, max_verts = poly.shape[:2]
+    rows = np.arange(n)
+    new = np.zeros_like(poly)
+    new_count = np.zeros(n, dtype=np.int64)
+    for i in range(max_verts):
+        valid = i < count
+        j = np.where(i + 1 < count, i + 1, 0)
+        a, b = poly[:, i], poly[rows, j]
+        da, db = dist[:, i], dist[rows, j]
+        keep = valid & inside[:, i]
+        slot = np.minimum(new_count, max_verts - 1)
+        new[rows, slot] = np.where(keep[:, None], a, new[rows, slot])
+        new_count += keep
+        cross = valid & (inside[:, i] != inside[rows, j])
+        with np.errstate(invalid="ignore", divide="ignore"):
+            t = np.where(cross, da / np.where(cross, da - db, 1.0), 0.0)
+        point = a + t[:, None] * (b - a)
+        slot = np.minimum(new_count, max_verts - 1)
+        new[rows, slot] = np.where(cross[:, None], point, new[rows, slot])
+        new_count += cross
+    return new, np.minimum(new_count, max_verts)
+
+
 def clip_polygons(tri: np.ndarray, lo: np.ndarray, closed_top: Optional[np.ndarray] = None
                   ) -> tuple[np.ndarray, np.ndarray]:
     """Triangles (P, 3, 3) clipped to the unit cells with low corners ``lo`` (P, 3), grid
@@ -27,7 +56,6 @@ def clip_polygons(tri: np.ndarray, lo: np.ndarray, closed_top: Optional[np.ndarr
     ``closed_top`` (P, 3) bool closes a cell's top face on an axis (the grid's last cell, which
     keeps what lies on the grid's top face)."""
     n = len(tri)
-    rows = np.arange(n)
     poly = np.zeros((n, _MAX_VERTS, 3))
     poly[:, :3] = tri
     count = np.full(n, 3)
@@ -37,25 +65,7 @@ def clip_polygons(tri: np.ndarray, lo: np.ndarray, closed_top: Optional[np.ndarr
             plane = lo[:, axis] + side
             dist = (poly[:, :, axis] - plane[:, None]) * (1.0 if side == 0 else -1.0)  # > 0 inside
             inside = (dist >= 0.0) if side == 0 else np.where(closed_top[:, axis, None], dist >= 0.0, dist > 0.0)
-            new = np.zeros_like(poly)
-            new_count = np.zeros(n, dtype=np.int64)
-            for i in range(_MAX_VERTS):
-                valid = i < count
-                j = np.where(i + 1 < count, i + 1, 0)
-                a, b = poly[:, i], poly[rows, j]
-                da, db = dist[:, i], dist[rows, j]
-                keep = valid & inside[:, i]
-                slot = np.minimum(new_count, _MAX_VERTS - 1)
-                new[rows, slot] = np.where(keep[:, None], a, new[rows, slot])
-                new_count += keep
-                cross = valid & (inside[:, i] != inside[rows, j])
-                with np.errstate(invalid="ignore", divide="ignore"):
-                    t = np.where(cross, da / np.where(cross, da - db, 1.0), 0.0)
-                point = a + t[:, None] * (b - a)
-                slot = np.minimum(new_count, _MAX_VERTS - 1)
-                new[rows, slot] = np.where(cross[:, None], point, new[rows, slot])
-                new_count += cross
-            poly, count = new, np.minimum(new_count, _MAX_VERTS)
+            poly, count = clip_by(poly, count, dist, inside)
     return poly, count
 
 
