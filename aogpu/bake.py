@@ -22,6 +22,7 @@ from . import propagate as propagate_stage
 from . import sweep as sweep_stage
 from . import voxelize as voxelize_stage
 from .options import BakeOptions
+from .solid_angle import OWN_CELL_COMPOSITIONS
 from .sweep import read_swept, sweep
 from .voxelize import occupied_box, upload, voxelize
 from .volume import AOVolume
@@ -251,9 +252,11 @@ def _run_solid_angle(ctx: Context, grid: Grid, m: Mesh, two_sided: bool, timings
             mesh_gpu = voxelize_stage.upload(ctx, grid, m, "columns")
             resources.append(mesh_gpu)
         with _stage(ctx, timings, "voxelize"):
-            sums = propagate_stage.area_sums(ctx, grid, mesh_gpu, two_sided, working)
+            own = (propagate_stage.own_cell_target(grid, working)
+                   if composition in OWN_CELL_COMPOSITIONS else None)
+            sums = propagate_stage.area_sums(ctx, grid, mesh_gpu, two_sided, working, own)
         with _stage(ctx, timings, "sweep"):
-            texture = propagate_stage.propagate_sums(ctx, grid, sums, working, composition)
+            texture = propagate_stage.propagate_sums(ctx, grid, sums, working, composition, own)
             resources.append(texture)
         result = None
         if distance_method is not None:

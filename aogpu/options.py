@@ -82,9 +82,11 @@ class BakeOptions:
         flag="--propagation")
     composition: str = _option(
         "bands", "result", "how the solid-angle propagation composes its levels: bands (each level over the "
-                           "coarser ones as independent occluders) or visibility-finer (distance zones summed near to far, "
+                           "coarser ones as independent occluders), visibility-finer (distance zones summed near to far, "
                            "each source hidden where nearer zones cover its direction: the plate test within 0.03 "
-                           "where bands miss by 0.04, at 1.2-2.4x the bands' bake on llvmpipe); needs propagation solid-angle",
+                           "where bands miss by 0.04, at 1.2-2.4x the bands' bake on llvmpipe) or visibility-finer-own (the "
+                           "same with each cell's own surface exact: mean RMSE 0.057 against 0.060 at 32^3); needs "
+                           "propagation solid-angle",
         flag="--composition")
     keep_octants: bool = _option(False, "output", "also return the 8 swept values per cell (AOVolume.octants)")
     distance: bool = _option(False, "output",

@@ -8,7 +8,8 @@ an indirect dispatch sized on the GPU, ``gl.dispatch.indirect_args``), composed 
 upsampled result (``solid_angle_compose.comp``); the last composition writes the texture.
 With ``composition="visibility-finer"`` the distance zones are scattered nearest first, each
 pair weighed by what the nearer zones' cap leaves visible (``solid_angle_cap.comp``), and the
-receiver grids' sums add (:func:`_compose_visibility`).
+receiver grids' sums add (:func:`_compose_visibility`); ``"visibility-finer-own"`` starts the
+volume grid's sums with each cell's own surface, exactly, in the seeds pass (:class:`OwnCell`).
 It replaces voxelise, sweep and encode; the numpy mirror is :mod:`aogpu.reference.propagate_tensor`
 over :mod:`aogpu.reference.propagate` (bands), :mod:`aogpu.reference.propagate_visibility`
 (visibility).
@@ -16,6 +17,7 @@ over :mod:`aogpu.reference.propagate` (bands), :mod:`aogpu.reference.propagate_v
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Optional, Sequence
 
 import moderngl
@@ -26,9 +28,9 @@ from .gl.dispatch import cell_groups, groups_for, indirect_args
 from .grid import PROPAGATIONS, Grid  # noqa: F401  (PROPAGATIONS re-exported)
 from .errors import GridError
 from .solid_angle import (ACC_SCALE, COMPOSITIONS, DEVICE_BYTES_PER_CELL, FAR, FIXED_SCALE, FULL_CAP_WEIGHT, NEAR,
-                          PART_BYTES, REACH_BLOCK, REG, SCATTER_CHUNK, SEED_WORDS, SPAN_MARGIN, VARIANCE_WEIGHT,
-                          VEC4_PER_CELL, VISIBILITY_ACC_SCALE, cell_faces, kernel_cells, level_shapes, receiver_grid,
-                          top_offsets, zones)
+                          OWN_CELL_COMPOSITIONS, PART_BYTES, REACH_BLOCK, REG, SCATTER_CHUNK, SEED_WORDS,
+                          SPAN_MARGIN, VARIANCE_WEIGHT, VEC4_PER_CELL, VISIBILITY_ACC_SCALE, cell_faces, kernel_cells,
+                          level_shapes, receiver_grid, top_offsets, zones)
 from .voxelize import MeshUpload, pair_list
 
 #: The stage keeps its working memory on the context for the next bake of the same grid while
@@ -97,12 +99,40 @@ def _res(shape_zyx: tuple) -> tuple[int, int, int]:
     return int(shape_zyx[2]), int(shape_zyx[1]), int(shape_zyx[0])
 
 
+@dataclass
+class OwnCell:
+    """The own cells' target (:data:`aogpu.solid_angle.OWN_CELL_COMPOSITIONS`): the volume
+    grid's part buffer, which the seeds pass starts with each cell's own surface and
+    :func:`_compose_visibility` goes on with, and the reach mask it marks (blocks along x, y, z
+    in ``blocks``). Both are ``working``'s (:func:`own_cell_target`)."""
+
+    part: moderngl.Buffer
+    reach: moderngl.Buffer
+    blocks: tuple[int, int, int]
+
+
+def _reach_blocks(grid: Grid) -> tuple[int, int, int]:
+    return tuple(-(-n // REACH_BLOCK) for n in grid.resolution)
+
+
+def own_cell_target(grid: Grid, working: Working) -> OwnCell:
+    """The cleared part buffer and reach mask of the volume's grid, under the roles
+    :func:`_compose_visibility` uses, for :func:`area_sums` to add the own cells to."""
+    blocks = _reach_blocks(grid)
+    target = OwnCell(working.buffer("part 0", PART_BYTES * grid.n_cells),
+                     working.buffer("reach", 4 * int(np.prod(blocks))), blocks)
+    target.part.clear()
+    target.reach.clear()
+    return target
+
+
 def area_sums(ctx: Context, grid: Grid, mesh_gpu: MeshUpload, two_sided: bool = False,
-              working: Optional[Working] = None) -> moderngl.Buffer:
+              working: Optional[Working] = None, own: Optional[OwnCell] = None) -> moderngl.Buffer:
     """Fixed-point sums of the clipped parts, (cells, SEED_WORDS) uint32, two's complement
     (the layout of :data:`aogpu.solid_angle.VEC4_PER_CELL`; ``solid_angle_seeds.comp``);
-    ``mesh_gpu`` must be a ``"columns"`` upload. The buffer is the caller's to release, or with
-    ``working`` that working memory's."""
+    ``mesh_gpu`` must be a ``"columns"`` upload. With ``own`` the same pass adds each cell's own
+    surface to ``own.part`` (``solid_angle_own.glsl``). The buffer is the caller's to release,
+    or with ``working`` that working memory's."""
     sums = (working.buffer("sums", 4 * SEED_WORDS * grid.n_cells) if working is not None
             else ctx.gl.buffer(reserve=4 * SEED_WORDS * grid.n_cells))
     sums.clear()
@@ -116,10 +146,18 @@ def area_sums(ctx: Context, grid: Grid, mesh_gpu: MeshUpload, two_sided: bool = 
         sums.bind_to_storage_buffer(0)
         clip.bind_to_storage_buffer(4)
         for seed_pass in (0, 1):
-            shader = ctx.compute("bake/solid_angle_seeds.comp",
-                                 {"AO_TWO_SIDED": int(bool(two_sided)), "SA_SEED_PASS": seed_pass})
+            defines = {"AO_TWO_SIDED": int(bool(two_sided)), "SA_SEED_PASS": seed_pass}
+            if own is not None:
+                defines.update(SA_OWN=1, SA_REACH_BLOCK=REACH_BLOCK)
+            shader = ctx.compute("bake/solid_angle_seeds.comp", defines)
             shader["u_res"].value = grid.resolution
             shader["u_fixed_scale"].value = FIXED_SCALE
+            if own is not None:
+                shader["u_kernel_cell"].value = tuple(float(c) for c in kernel_cells(grid.cell_size))
+                shader["u_own_acc_scale"].value = VISIBILITY_ACC_SCALE
+                shader["u_reach_res"].value = own.blocks
+                own.part.bind_to_storage_buffer(5)  # each pass: indirect_args binds its args at 6
+                own.reach.bind_to_storage_buffer(6)
             if seed_pass == 0:
                 shader["u_triangles"].value = mesh_gpu.n_faces
                 shader.run(*groups_for(mesh_gpu.n_faces))
@@ -172,7 +210,9 @@ def propagate(ctx: Context, grid: Grid, mesh_gpu: MeshUpload, two_sided: bool = 
     """The volume texture (RGBA32F, LINEAR, CLAMP_TO_EDGE) of the uploaded (``"columns"``) mesh."""
     working = Working(ctx, grid)
     try:
-        return propagate_sums(ctx, grid, area_sums(ctx, grid, mesh_gpu, two_sided, working), working, composition)
+        own = own_cell_target(grid, working) if composition in OWN_CELL_COMPOSITIONS else None
+        sums = area_sums(ctx, grid, mesh_gpu, two_sided, working, own)
+        return propagate_sums(ctx, grid, sums, working, composition, own)
     finally:
         working.release()
 
@@ -262,14 +302,22 @@ class _Scatter:
 
 
 def propagate_sums(ctx: Context, grid: Grid, sums: moderngl.Buffer,
-                   working: Optional[Working] = None, composition: str = "bands") -> moderngl.Texture3D:
+                   working: Optional[Working] = None, composition: str = "bands",
+                   own: Optional[OwnCell] = None) -> moderngl.Texture3D:
     """The volume texture from :func:`area_sums`: the pyramid, then each level's sources
     scattered to its receivers and composed (``composition``, one of
     :data:`aogpu.solid_angle.COMPOSITIONS`: :func:`_compose_bands` or
     :func:`_compose_visibility`); the last composition writes the texture (the caller's).
-    The rest is in ``working`` (default: made and freed here)."""
+    ``own``, the own cells :func:`area_sums` added, is needed by (and only by) the
+    :data:`aogpu.solid_angle.OWN_CELL_COMPOSITIONS`. The rest is in ``working`` (default: made
+    and freed here)."""
     if composition not in COMPOSITIONS:
         raise GridError(f"unknown composition {composition!r}; choose one of {', '.join(COMPOSITIONS)}")
+    if composition in OWN_CELL_COMPOSITIONS and own is None:
+        raise ValueError(f"composition {composition!r} needs the own cells' sums: "
+                         "area_sums(..., own=own_cell_target(grid, working))")
+    if own is not None and composition not in OWN_CELL_COMPOSITIONS:
+        raise ValueError(f"composition {composition!r} takes no own cells' sums; pass own=None")
     local = working is None
     if local:
         working = Working(ctx, grid, keep=False)
@@ -281,7 +329,7 @@ def propagate_sums(ctx: Context, grid: Grid, sums: moderngl.Buffer,
         if composition == "bands":
             _compose_bands(ctx, grid, scatter, working, texture)
         else:
-            _compose_visibility(ctx, grid, scatter, working, texture)
+            _compose_visibility(ctx, grid, scatter, working, texture, own)
         return texture
     except BaseException:
         if texture is not None:
@@ -337,7 +385,7 @@ def _compose_bands(ctx: Context, grid: Grid, scatter: _Scatter, working: Working
     shapes, top = scatter.shapes, scatter.top
     # Where levels 0 and 1 reach, per block (bits 1 and 2), when neither is the top level
     # (which reaches every receiver): the last composition skips their sums elsewhere.
-    reach_res = tuple(-(-n // REACH_BLOCK) for n in grid.resolution)
+    reach_res = _reach_blocks(grid)
     masked = top >= 2
     reach = working.buffer("reach", 4 * int(np.prod(reach_res)))
     reach.clear()
@@ -374,7 +422,7 @@ _FADE_CODES = {"whole": 0, "inner": 1, "outer": 2}
 
 
 def _compose_visibility(ctx: Context, grid: Grid, scatter: _Scatter, working: Working,
-                        texture: moderngl.Texture3D) -> None:
+                        texture: moderngl.Texture3D, own: Optional[OwnCell] = None) -> None:
     """``composition="visibility-finer"``: the distance zones nearest first
     (:func:`aogpu.solid_angle.zones`), each level's sources on the cells of
     :func:`aogpu.solid_angle.receiver_grid`, every receiver grid's sums in one part buffer.
@@ -382,7 +430,9 @@ def _compose_visibility(ctx: Context, grid: Grid, scatter: _Scatter, working: Wo
     the grids it reaches (a grid's own sums and the finer grid's total) and their cap, which the
     zone's scatters weigh each pair by. The grids' sums then add, from the coarsest down
     (``solid_angle_compose.comp`` with ``SA_SUM``). Mirrors
-    :func:`aogpu.reference.propagate_visibility.propagate_visibility` with ``receivers="finer"``."""
+    :func:`aogpu.reference.propagate_visibility.propagate_visibility` with ``receivers="finer"``.
+    With ``own`` the volume grid's sums and reach start from the own cells' (:func:`area_sums`):
+    the nearest zone, which hides from the second zone on."""
     gl = ctx.gl
     shapes, top = scatter.shapes, scatter.top
     last = receiver_grid(top)
@@ -390,6 +440,9 @@ def _compose_visibility(ctx: Context, grid: Grid, scatter: _Scatter, working: Wo
     # sizes): a context that bakes both compositions keeps one set of its largest buffers.
     parts = []
     for g in range(last + 1):
+        if g == 0 and own is not None:
+            parts.append(own.part)
+            continue
         part = working.buffer("part 0" if g == 0 else f"visibility part {g}", PART_BYTES * int(np.prod(shapes[g])))
         part.clear()
         parts.append(part)
@@ -400,10 +453,13 @@ def _compose_visibility(ctx: Context, grid: Grid, scatter: _Scatter, working: Wo
     # Where the scatters onto the volume's grid reach (bit 1, as the compositions read it),
     # when none of them is the top level's (which reaches every receiver unrecorded): the
     # cap passes and the last composition read no sums elsewhere.
-    reach_res = tuple(-(-n // REACH_BLOCK) for n in grid.resolution)
+    reach_res = _reach_blocks(grid)
     masked = last >= 1
-    reach = working.buffer("reach", 4 * int(np.prod(reach_res)))
-    reach.clear()
+    if own is not None:
+        reach = own.reach
+    else:
+        reach = working.buffer("reach", 4 * int(np.prod(reach_res)))
+        reach.clear()
 
     def cap_pass(g: int) -> None:
         mode = min(g, 2)

@@ -131,9 +131,15 @@ def fade_mask(rho: np.ndarray, fade: str) -> np.ndarray:
 #: level's band over the coarser ones as independent occluders (the default); or
 #: ``"visibility-finer"``, the distance zones summed from near to far, each source hidden where
 #: the nearer zones' cap covers its direction, level l >= 2 evaluated one grid finer than the
-#: bands' (:func:`receiver_grid`). The names are the reference's
-#: (``aogpu.reference.bake(..., composition=...)``), whose further prototypes the GPU does not bake.
-COMPOSITIONS = ("bands", "visibility-finer")
+#: bands' (:func:`receiver_grid`); or ``"visibility-finer-own"``, the same with each cell's own
+#: surface, exactly, as the nearest zone (:data:`OWN_CELL_COMPOSITIONS`). The names are the
+#: reference's (``aogpu.reference.bake(..., composition=...)``), whose further prototypes the
+#: GPU does not bake.
+COMPOSITIONS = ("bands", "visibility-finer", "visibility-finer-own")
+#: The compositions whose seeds pass also sums each cell's own surface at its centre, exactly
+#: (``solid_angle_own.glsl``; the reference's :mod:`aogpu.reference.own_cell`): the volume
+#: grid's nearest zone, ahead of level 0's (which leaves a source's own cell out).
+OWN_CELL_COMPOSITIONS = ("visibility-finer-own",)
 #: ``"visibility-finer"``: the weight of a pooled source's positional variance in the kernel's
 #: regulariser (the kernels' unit squared): 1 is the second-order value for a patch straight ahead;
 #: 0.5 is what the plate test wants of the single values tried (0, 0.5, 1; BENCHMARKS.md,
@@ -145,8 +151,9 @@ VARIANCE_WEIGHT = 0.5
 #: surface receivers; the uniform cap alone the reverse (BENCHMARKS.md): a chosen constant.
 FULL_CAP_WEIGHT = 0.5
 #: ``"visibility-finer"``: the fixed-point scale of its receivers' sums, which on the volume's
-#: grid hold levels 0, 1 and 2 (:func:`receiver_grid`): 3 * MAX_TAPS * OCTANT_SR = 1178 stays
-#: under 2^32 / VISIBILITY_ACC_SCALE (the bands keep a level a sum, ACC_SCALE).
+#: grid hold levels 0, 1 and 2 (:func:`receiver_grid`) and, with the own cell, its own surface
+#: (saturating at OCTANT_SR): (3 * MAX_TAPS + 1) * OCTANT_SR = 1180 stays under
+#: 2^32 / VISIBILITY_ACC_SCALE (the bands keep a level a sum, ACC_SCALE).
 VISIBILITY_ACC_SCALE = float(1 << 21)
 
 

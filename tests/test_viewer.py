@@ -507,6 +507,10 @@ def test_propagation_key_switches_the_bakes_and_skips_the_octant_slice():
     assert s.needs_bake and "visibility-finer" in s.settings.describe()
     s.process()
     assert calls[-1][1].composition == "visibility-finer"
+    s.cycle_propagation()                                 # and with each cell's own surface exact
+    assert (s.settings.propagation, s.settings.composition) == ("solid-angle", "visibility-finer-own")
+    s.process()
+    assert calls[-1][1].composition == "visibility-finer-own"
     s.cycle_propagation()
     assert (s.settings.propagation, s.settings.composition) == ("sweep", "bands") and s.needs_bake
     s.set_slice_mode("octant")                            # the sweep's again

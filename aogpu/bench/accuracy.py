@@ -126,6 +126,10 @@ SOLID_ANGLE = Method("solid-angle", "sweep", {"propagation": "solid-angle"})
 #: ``solid-angle-visibility-finer`` in :data:`PROTOTYPES`).
 SOLID_ANGLE_VISIBILITY = Method("solid-angle+visibility-finer", "sweep",
                                 {"propagation": "solid-angle", "composition": "visibility-finer"})
+#: The same with each cell's own surface exact, on the GPU (``composition="visibility-finer-own"``;
+#: the numpy mirror is ``solid-angle-visibility-finer-own`` in :data:`PROTOTYPES`).
+SOLID_ANGLE_OWN = Method("solid-angle+visibility-finer-own", "sweep",
+                         {"propagation": "solid-angle", "composition": "visibility-finer-own"})
 
 #: Numpy-only prototypes, run only when asked for by name (``--methods``): the solid-angle
 #: propagation with the per-axis summary the GPU baked before stop 25 (``summary="axes"``,
@@ -157,18 +161,20 @@ def plate_params(method: Method) -> dict:
     return {**method.params, NUMPY: True} if method.family == "reference" else dict(method.params)
 
 #: Methods of the plate test (:mod:`aogpu.bench.plate`), by label: the default, Willmott's
-#: published sweep and the solid-angle propagation with both its compositions.
+#: published sweep and the solid-angle propagation with each of its compositions.
 PLATE_METHODS = {DEFAULT_METHOD: {}, "willmott": {"combine": "willmott", "exclude_self": False},
                  SOLID_ANGLE.name: plate_params(SOLID_ANGLE),
-                 SOLID_ANGLE_VISIBILITY.name: plate_params(SOLID_ANGLE_VISIBILITY)}
+                 SOLID_ANGLE_VISIBILITY.name: plate_params(SOLID_ANGLE_VISIBILITY),
+                 SOLID_ANGLE_OWN.name: plate_params(SOLID_ANGLE_OWN)}
 
 
 def default_methods(quick: bool = False) -> list[Method]:
     if quick:
         sweeps = [m for m in sweep_variants() if m.name in ("willmott", "willmott-xself", DEFAULT_METHOD)]
-        methods = list(dict.fromkeys(sweeps)) + [SOLID_ANGLE, SOLID_ANGLE_VISIBILITY] + raycast_methods((16,))
+        methods = (list(dict.fromkeys(sweeps)) + [SOLID_ANGLE, SOLID_ANGLE_VISIBILITY, SOLID_ANGLE_OWN]
+                   + raycast_methods((16,)))
     else:
-        methods = (sweep_variants() + [SOLID_ANGLE, SOLID_ANGLE_VISIBILITY] + raycast_methods()
+        methods = (sweep_variants() + [SOLID_ANGLE, SOLID_ANGLE_VISIBILITY, SOLID_ANGLE_OWN] + raycast_methods()
                    + raycast_methods(front_only=True))
         # The lookup offset along the normal, for the published sweep and every baseline.
         methods += [m.with_(offset=off) for off in (0.5, 1.0) for m in methods
@@ -426,6 +432,7 @@ PLOT_METHODS: Optional[tuple[str, ...]] = (
     "blend-xself", "scaled", "scaled-xself", "scaled-xself@n0.5",
     "willmott@n0.5", "raycast-16", "raycast-64", "raycast-256", "raycast-16@n1", "raycast-64@n1",
     "raycast-256@n1", "raycast-front-64", "solid-angle", "solid-angle+visibility-finer",
+    "solid-angle+visibility-finer-own",
 )
 
 

@@ -11,6 +11,7 @@ from ..bake import distance_settings
 from ..errors import GridError
 from ..mesh import MeshSource, load_mesh
 from ..options import BakeOptions
+from ..solid_angle import OWN_CELL_COMPOSITIONS
 from ..grid import Resolution
 from ..voxelize import face_normals, grid_vertices
 from ..volume import AOVolume
@@ -30,7 +31,8 @@ SUMMARIES = ("tensor", "axes")
 #: Compositions of the reference's solid-angle levels: the GPU's and stop 25's
 #: (:data:`.propagate.COMPOSITIONS`), and the near-to-far visibility prototypes on the tensor
 #: summary (:data:`.propagate_visibility.COMPOSITION_RECEIVERS`).
-COMPOSITIONS = solid_angle.COMPOSITIONS + tuple(propagate_visibility.COMPOSITION_RECEIVERS)
+COMPOSITIONS = solid_angle.COMPOSITIONS + tuple(c for c in propagate_visibility.COMPOSITION_RECEIVERS
+                                               if c not in solid_angle.COMPOSITIONS)
 
 
 def bake(mesh: MeshSource, options: Union[BakeOptions, Resolution, None] = None, *, summary: str = "tensor",
@@ -70,8 +72,8 @@ def bake(mesh: MeshSource, options: Union[BakeOptions, Resolution, None] = None,
         t1 = time.perf_counter()
         receivers = propagate_visibility.COMPOSITION_RECEIVERS.get(composition)
         if receivers is not None:
-            own = (own_cell.own_cell_sums(grid, vertices, m.faces)
-                   if composition in propagate_visibility.OWN_CELL_COMPOSITIONS else None)
+            own = (own_cell.own_cell_sums(grid, vertices, m.faces, opts.two_sided)
+                   if composition in OWN_CELL_COMPOSITIONS else None)
             field = propagate_visibility.propagate_visibility(seeds, grid.cell_size, receivers, own)
         else:
             field = propagate_of(seeds, grid.cell_size, composition=composition)

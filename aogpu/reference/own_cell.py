@@ -1,4 +1,5 @@
-"""Prototype (numpy only, no GPU stage yet): the solid angle of each cell's own surface, exact.
+"""The solid angle of each cell's own surface, exact: the numpy mirror of the GPU's
+``composition="visibility-finer-own"`` (``solid_angle_own.glsl`` in the seeds pass).
 
 Why. Level 0 leaves a cell's own surface out of what its centre sees (a point kernel at the
 surface's centroid would be singular there), and its neighbours' surface at grazing angles
@@ -16,7 +17,8 @@ Front faces only (:func:`own_cell_sums`): a receiver outside a closed surface me
 and the back faces of a cell just inside a surface point out of it, into the hemisphere of a
 receiver on that surface (with them, fandisk's surface receivers went from 0.069 to 0.297).
 The sums are the nearest zone of :func:`.propagate_visibility.propagate_visibility`
-(``own=``; ``aogpu.reference.bake(..., composition="visibility-finer-own")``).
+(``own=``; ``aogpu.reference.bake(..., composition="visibility-finer-own")``). Where
+``two_sided``, every face is a front face.
 """
 
 from __future__ import annotations
@@ -72,12 +74,15 @@ def polygon_solid_angles(poly: np.ndarray, count: np.ndarray) -> tuple[np.ndarra
     return omega, vector
 
 
-def own_cell_sums(grid: Grid, grid_vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
+def own_cell_sums(grid: Grid, grid_vertices: np.ndarray, faces: np.ndarray, two_sided: bool = False) -> np.ndarray:
     """Per cell of ``grid`` (cells, :data:`SUM_CHANNELS`) float64: the front-facing solid angle
     of its own surface at its centre per octant (clamped to the octant, as a source is), no
     back part, the direction sum (half of each polygon's vector solid angle, as a source adds
-    ``(F + B) / 2`` along its direction) and the sum of ``(F + B) / 2``. Mesh units (a solid
-    angle has none; the cells may be anisotropic)."""
+    ``(F + B) / 2`` along its direction) and the sum of ``(F + B) / 2`` (of the clamped F, as
+    the GPU's sums derive it). ``two_sided``: every face is a front face (a face and its
+    reverse, as the two-sided seeds take it: one of the two faces the centre). Mesh units (a
+    solid angle has none; the cells may be anisotropic). The GPU's is
+    ``solid_angle_own.glsl``."""
     nx, ny, nz = grid.resolution
     cells = nx * ny * nz
     tri_all = np.asarray(grid_vertices, dtype=np.float64)[faces]
@@ -95,11 +100,11 @@ def own_cell_sums(grid: Grid, grid_vertices: np.ndarray, faces: np.ndarray) -> n
             for axis in range(3):
                 part, corners = clip_halfspace(part, corners, np.eye(3)[axis] * signs[axis])
             omega, vector = polygon_solid_angles(part, corners)
-            front = np.maximum(-omega, 0.0)
+            front = np.abs(omega) if two_sided else np.maximum(-omega, 0.0)
             out[:, octant] += np.bincount(flat, front, cells)
-            share = np.where(omega < 0.0, 1.0, 0.0)  # front faces' direction only
+            share = np.where(front > 0.0, 1.0, 0.0)  # front faces' direction only
             for axis in range(3):
                 out[:, 16 + axis] += np.bincount(flat, 0.5 * vector[:, axis] * share, cells)
-            out[:, 19] += np.bincount(flat, 0.5 * front, cells)
     out[:, :8] = np.minimum(out[:, :8], OCTANT_SR)
+    out[:, 19] = 0.5 * out[:, :8].sum(axis=1)
     return out

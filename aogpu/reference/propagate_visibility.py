@@ -59,9 +59,6 @@ RECEIVERS = ("fine", "finer", "levels")
 #: prototype, and the receivers of each.
 COMPOSITION_RECEIVERS = {"visibility": "fine", "visibility-finer": "finer", "visibility-levels": "levels",
                          "visibility-finer-own": "finer"}
-#: The compositions that also take each cell's own surface, exactly, as the nearest zone
-#: (:mod:`.own_cell`; numpy only).
-OWN_CELL_COMPOSITIONS = ("visibility-finer-own",)
 #: Channels of a cell here: :data:`.propagate_tensor.TENSOR_CHANNELS`, then ``A * x_i^2`` per
 #: axis (the second moment of the parts' positions about the cell's low corner, cells).
 CHANNELS = TENSOR_CHANNELS + 3

@@ -33,6 +33,7 @@ layout(std430, binding = 0) readonly buffer Level { vec4 src[]; };   // [cell][4
 layout(std430, binding = 4) readonly buffer Sums { uvec4 sums[]; };   // [cell][SA_SUMS_UVEC4S]
 layout(std430, binding = 1) readonly buffer Offsets { ivec4 offsets[]; };
 layout(std430, binding = 2) buffer Parts { SolidAnglePart parts[]; };  // [receiver]
+#include "bake/solid_angle_part_add.glsl"
 layout(std430, binding = 3) readonly buffer Sources { uint n_sources; uint sources[]; };
 // Per block of SA_REACH_BLOCK^3 receivers, the bits of the levels whose sources may reach a
 // receiver there (the box around each source's ball, so a superset): the composition reads
@@ -87,32 +88,6 @@ float bandWeight(float rho)
 int fixedPoint(float value)
 {
     return int(floor(value * u_acc_scale + 0.5));  // round half up: the same on every driver
-}
-
-// value (any sign) into the 64-bit sum with 32 fraction bits: exact, so the sum does not
-// depend on the order of the atomics. The pair's (high, low) in two's complement is added as a
-// signed low word, (high + the low word's sign bit) * 2^32 + int(low), so a small value of
-// either sign costs one atomic; a signed overflow of the low word moves 2^32 into the high.
-void addDirection(int r, int axis, float value)
-{
-    float magnitude = abs(value);
-    float whole = floor(magnitude);
-    uint low = uint((magnitude - whole) * 4294967296.0);  // exact: a float's fraction, scaled
-    int high = int(whole);
-    if (value < 0.0) {  // two's complement of (high, low)
-        high = low == 0u ? -high : -high - 1;
-        low = 0u - low;
-    }
-    high += int(low >> 31u);
-    int signedLow = int(low);
-    if (signedLow != 0) {
-        uint before = uint(atomicAdd(parts[r].dirLow[axis], signedLow));
-        uint after = before + low;
-        if ((((before ^ after) & (low ^ after)) >> 31u) != 0u)
-            high += signedLow > 0 ? 1 : -1;
-    }
-    if (high != 0)
-        atomicAdd(parts[r].dirHigh[axis], high);
 }
 
 #if SA_VISIBILITY
