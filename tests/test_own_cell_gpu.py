@@ -18,7 +18,6 @@ from aogpu.reference.own_cell import own_cell_sums
 from aogpu.solid_angle import MAX_TAPS, OCTANT_SR, VISIBILITY_ACC_SCALE
 from aogpu.voxelize import grid_vertices, upload
 
-from test_cli import run
 from test_propagate import _plate, _sphere
 from test_visibility_gpu import assert_matches
 
@@ -130,17 +129,7 @@ def test_the_stage_refuses_a_missing_or_needless_target(ctx):
         gpu.release()
 
 
-def test_bad_input_fails_cleanly(tmp_path):
+def test_the_options_refuse_it_without_the_solid_angle():
+    # (The CLI's exit 2: tests/test_visibility_gpu.py::test_cli_composition.)
     with pytest.raises(GridError, match="propagation='solid-angle'"):
         BakeOptions(resolution=8, composition="visibility-finer-own").validate()
-    path = tmp_path / "box.obj"
-    trimesh.creation.box((1.0, 0.3, 1.0)).export(path)
-    out = tmp_path / "v.npz"
-    bad = run("bake", path, "-r", "8", "--composition", "visibility-finer-own", "-o", out)
-    assert bad.returncode == 2 and not out.exists()
-    assert len(bad.stderr.strip().splitlines()) == 1 and "propagation" in bad.stderr
-    good = run("bake", path, "-r", "8", "--propagation", "solid-angle", "--composition", "visibility-finer-own",
-               "-o", out)
-    assert good.returncode == 0, good.stderr
-    vol = aogpu.load(out)
-    assert vol.settings["composition"] == "visibility-finer-own" and vol.data[..., 3].max() > 0.1

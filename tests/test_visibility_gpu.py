@@ -151,19 +151,19 @@ def test_the_reference_refuses_two_compositions():
         aogpu.reference.bake(mesh, opts, composition="zones")
 
 
-def test_cli_composition(tmp_path):
+@pytest.mark.parametrize("composition", ["visibility-finer", "visibility-finer-own"])
+def test_cli_composition(tmp_path, composition):
     mesh, _ = _sphere()
     path = tmp_path / "sphere.obj"
     mesh.export(path)
     out = tmp_path / "v.npz"
-    bad = run("bake", path, "-r", "12", "--composition", "visibility-finer", "-o", out)
+    bad = run("bake", path, "-r", "12", "--composition", composition, "-o", out)
     assert bad.returncode == 2 and not out.exists()
     assert len(bad.stderr.strip().splitlines()) == 1 and "propagation" in bad.stderr
-    good = run("bake", path, "-r", "12", "--propagation", "solid-angle", "--composition", "visibility-finer",
-               "-o", out)
+    good = run("bake", path, "-r", "12", "--propagation", "solid-angle", "--composition", composition, "-o", out)
     assert good.returncode == 0, good.stderr
     vol = aogpu.load(out)
-    assert vol.settings["composition"] == "visibility-finer" and vol.data[..., 3].max() > 0.1
+    assert vol.settings["composition"] == composition and vol.data[..., 3].max() > 0.1
 
 
 def test_kept_working_memory_never_carries_one_bake_into_the_next(ctx, shared_meshes):
