@@ -179,7 +179,8 @@ def default_methods(quick: bool = False) -> list[Method]:
         # The lookup offset along the normal, for the published sweep and every baseline.
         methods += [m.with_(offset=off) for off in (0.5, 1.0) for m in methods
                     if m.family == "raycast" or m.name in ("willmott", "willmott-xself", "average", "blend-xself",
-                                                           DEFAULT_METHOD, SOLID_ANGLE.name)]
+                                                           DEFAULT_METHOD, SOLID_ANGLE.name,
+                                                           SOLID_ANGLE_VISIBILITY.name, SOLID_ANGLE_OWN.name)]
     extra = []
     for mode in evaluations():
         if mode != "exact":
