@@ -6,7 +6,11 @@ Passes (``shaders/bake/distance_*.comp``; numpy mirror :mod:`aogpu.reference.dis
    centre among those meeting it (two atomic passes over the voxeliser's column pairs);
 2. **propagate**: Danielsson's vector propagation over the 8 octant sweeps, in the occlusion
    sweep's wavefront layouts (``"rows"`` or ``"planes"``, identical results): each cell keeps
-   the nearest occupied cell among itself and its 3 upstream neighbours' choices;
+   the nearest occupied cell among itself and its 3 upstream neighbours' choices (the rows
+   layout holds the x neighbour's in a register). It reads the coverage, and the resolve the
+   seed triangles, from images that ``distance_occupancy.comp`` copies them to, and the refine
+   the resolve's triangles from an image: on llvmpipe a storage-buffer load loops over the
+   SIMD lanes (teapot 64³: the passes 1.4x faster than with the buffers);
 3. **resolve**: per cell the nearest of the octants' cells (the occupancy's distance
    transform) and, of their seed triangles, the nearest to the cell centre;
 4. **refine**: each cell also tries its 6 face neighbours' triangles, and stores the exact
@@ -207,7 +211,6 @@ def distance(ctx: Context, grid: Grid, columns: MeshUpload, covered: moderngl.Bu
         # every texel is written by the propagation (it skips nothing)
         buf["nearest"] = octant_texture(ctx, grid.resolution, "i4", clear=False)
         buf["nearest_cell"] = gl.buffer(reserve=4 * n)
-        buf["best_triangle"] = gl.buffer(reserve=4 * n)
         buf["winding"] = gl.buffer(reserve=4 * n)
         buf["distance"] = gl.buffer(reserve=4 * n)
         buf["refined_triangle"] = gl.buffer(reserve=4 * n)
@@ -241,8 +244,21 @@ def distance(ctx: Context, grid: Grid, columns: MeshUpload, covered: moderngl.Bu
             for name in ("walk", "walk_args"):  # needed by the seeds only
                 buf.pop(name).release()
 
-        # 2. propagation over the 8 octant sweeps
+        # the coverage and the seed triangles as images, for the passes that read them per
+        # octant (distance_occupancy.comp)
+        buf["occupied"] = gl.texture3d(grid.resolution, 1, dtype="u1")
+        buf["seed_triangles"] = gl.texture3d(grid.resolution, 1, dtype="u4")
         covered.bind_to_storage_buffer(0)
+        buf["occupied"].bind_to_image(2, read=False, write=True)
+        buf["seed_triangles"].bind_to_image(3, read=False, write=True)
+        shader = ctx.compute("bake/distance_occupancy.comp")
+        shader["u_res"].value = grid.resolution
+        shader.run(*cell_groups((nx, ny, nz)))
+        gl.memory_barrier()
+        buf["occupied"].bind_to_image(2, read=True, write=False)
+        buf["seed_triangles"].bind_to_image(3, read=True, write=False)
+
+        # 2. propagation over the 8 octant sweeps
         buf["nearest"].bind_to_image(1, read=True, write=True)
         if method == "rows":
             local = _local_size(grid)
@@ -266,8 +282,9 @@ def distance(ctx: Context, grid: Grid, columns: MeshUpload, covered: moderngl.Bu
 
         # 3. resolve: nearest occupied cell, first triangle estimate
         groups = cell_groups((nx, ny, nz))
+        buf["best_triangle"] = gl.texture3d(grid.resolution, 1, dtype="u4")  # an image: refine reads 7 a cell
         buf["nearest_cell"].bind_to_storage_buffer(6)
-        buf["best_triangle"].bind_to_storage_buffer(7)
+        buf["best_triangle"].bind_to_image(4, read=False, write=True)
         shader = ctx.compute("bake/distance_resolve.comp")
         shader["u_res"].value = grid.resolution
         shader["u_octant_step"].value = octant_layout(grid.resolution).step
@@ -299,6 +316,7 @@ def distance(ctx: Context, grid: Grid, columns: MeshUpload, covered: moderngl.Bu
             buf["winding"].clear()
 
         # 4. refine: the face neighbours' triangles, exact distance, mesh units, sign
+        buf["best_triangle"].bind_to_image(4, read=True, write=False)
         buf["distance"].bind_to_storage_buffer(10)
         buf["refined_triangle"].bind_to_storage_buffer(11)
         shader = ctx.compute("bake/distance_refine.comp")

@@ -31,8 +31,9 @@ HOST_OCTANT_BYTES_PER_CELL = 2 * 4 * N_OCTANTS
 
 #: Extra GPU bytes per cell with ``distance``: the propagation's 8 packed cells (an octant
 #: texture), seed distance and triangle, nearest cell, best and refined triangle, winding, its
-#: row counts, the field.
-DEVICE_DISTANCE_BYTES_PER_CELL = 4 * N_OCTANTS + 4 * 9
+#: row counts, the field (4 bytes each), and the images of the coverage (1 byte) and the seed
+#: triangles (4) that the propagation and the resolve read.
+DEVICE_DISTANCE_BYTES_PER_CELL = 4 * N_OCTANTS + 4 * 9 + 1 + 4
 #: Extra host bytes per cell with ``distance``: the field's array.
 HOST_DISTANCE_BYTES_PER_CELL = 4
 

@@ -174,6 +174,11 @@ def test_gpu_matches_reference(ctx, method):
     tri = gpu["refined_triangle"].astype(np.int64).ravel()
     own = rd.point_triangle_distance(cell_centres(grid), mesh.triangles[tri]).reshape(grid.shape)
     np.testing.assert_allclose(np.abs(gpu["distance"]), own, atol=1e-4 * cell)
+    # The resolve's first estimate (an image that the refine reads) as close as the reference's.
+    first, want = (np.asarray(t, dtype=np.int64).ravel() for t in (gpu["best_triangle"], ref["best_tri"]))
+    assert first.max() < len(mesh.faces)
+    np.testing.assert_allclose(rd.point_triangle_distance(cell_centres(grid), mesh.triangles[first]),
+                               rd.point_triangle_distance(cell_centres(grid), mesh.triangles[want]), atol=1e-4 * cell)
     # Where the nearest point is a vertex shared by several triangles they tie exactly, so
     # the triangles may differ; the distances may not, beyond a near tie's consequences.
     diff = np.abs(gpu["distance"] - ref["distance"]) / cell

@@ -1,4 +1,4 @@
-"""Numerical stability of the solid-angle propagation, both compositions: random lattice meshes
+"""Numerical stability of the solid-angle propagation, every composition: random lattice meshes
 against the numpy reference, determinism, and meshes of any size.
 
 Properties run twice, as in ``test_stability.py``: a derandomized CI run (fixed cases) and a

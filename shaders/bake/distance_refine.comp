@@ -6,7 +6,7 @@
 
 #include "bake/cell_group.glsl"
 
-layout(std430, binding = 7) readonly buffer BestTriangle { uint bestTriangle[]; };
+layout(r32ui, binding = 4) readonly uniform uimage3D u_best_triangles;   // distance_resolve.comp's
 layout(std430, binding = 9) readonly buffer Winding { int winding[]; };
 layout(std430, binding = 10) writeonly buffer Distance { float distanceOut[]; };
 layout(std430, binding = 11) writeonly buffer RefinedTriangle { uint refinedTriangle[]; };
@@ -29,7 +29,7 @@ void main()
         ivec3 n = p + cells[i];
         if (any(lessThan(n, ivec3(0))) || any(greaterThanEqual(n, u_res)))
             continue;
-        addTriangle(tried, bestTriangle[indexOfCell(n, u_res)]);
+        addTriangle(tried, imageLoad(u_best_triangles, n).x);
     }
     float best = 1.0 / 0.0;
     uint bestTri = 0xFFFFFFFFu;

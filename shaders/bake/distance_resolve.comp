@@ -8,9 +8,9 @@
 #include "bake/octant_texels.glsl"
 
 layout(r32i, binding = 1) readonly uniform iimage3D u_nearest;                  // octant texels, packed
-layout(std430, binding = 5) readonly buffer SeedTriangle { uint seedTriangle[]; };
+layout(r32ui, binding = 3) readonly uniform uimage3D u_seed_triangles;          // distance_occupancy.comp
 layout(std430, binding = 6) writeonly buffer NearestCell { int nearestCell[]; };
-layout(std430, binding = 7) writeonly buffer BestTriangle { uint bestTriangle[]; };
+layout(r32ui, binding = 4) writeonly uniform uimage3D u_best_triangles;         // read by distance_refine.comp
 
 uniform ivec3 u_res;
 
@@ -35,7 +35,7 @@ void main()
             bestCost = cost;
         }
         // none cannot happen (the seed pass meets the covered cells); the set drops it
-        addTriangle(seeds, seedTriangle[indexOfCell(qc, u_res)]);
+        addTriangle(seeds, imageLoad(u_seed_triangles, qc).x);
     }
     uint bestTri = 0xFFFFFFFFu;
     float bestDistance = 1.0 / 0.0;
@@ -49,5 +49,5 @@ void main()
         }
     }
     nearestCell[self] = best;  // packed
-    bestTriangle[self] = bestTri;
+    imageStore(u_best_triangles, p, uvec4(bestTri));
 }

@@ -10,7 +10,7 @@
 #include "bake/distance_common.glsl"
 #include "bake/octant_texels.glsl"
 
-layout(std430, binding = 0) readonly buffer Covered { uint covered[]; };  // [z][y][x]
+layout(r8ui, binding = 2) readonly uniform uimage3D u_occupied;           // distance_occupancy.comp
 layout(r32i, binding = 1) coherent uniform iimage3D u_nearest;            // octant texels, packCell or -1
 
 uniform ivec3 u_res;  // (nx, ny, nz)
@@ -27,15 +27,20 @@ int unflip(int f, int s, int n) { return s > 0 ? f : n - 1 - f; }
         }                                                                             \
     }
 
-// Propagate cell p (grid frame) of octant o, f its flipped coordinates, s the octant sign.
-// Candidates in the order of aogpu.reference.distance.UPSTREAM: x, y, z.
-void propagateCell(int o, ivec3 s, ivec3 p, ivec3 f)
+// Propagate cell p (grid frame) of octant o, f its flipped coordinates, s the octant sign;
+// upstreamX is the x neighbour's nearest cell (-1 where f.x is 0), which a row walker holds
+// from its last cell and a per-cell layout loads. Candidates in the order of
+// aogpu.reference.distance.UPSTREAM: x, y, z. Returns the cell's nearest (packed, or -1).
+int propagateCell(int o, ivec3 s, ivec3 p, ivec3 f, int upstreamX)
 {
-    int self = indexOfCell(p, u_res);
-    int best = covered[self] != 0u ? packCell(p) : -1;
+    int best = imageLoad(u_occupied, p).x != 0u ? packCell(p) : -1;
     float bestCost = best >= 0 ? 0.0 : 1.0 / 0.0;
-    DISTANCE_TRY(ivec3(1, 0, 0))
+    if (upstreamX >= 0) {
+        float cost = offsetCost(unpackCell(upstreamX) - p);
+        if (cost < bestCost) { best = upstreamX; bestCost = cost; }
+    }
     DISTANCE_TRY(ivec3(0, 1, 0))
     DISTANCE_TRY(ivec3(0, 0, 1))
     imageStore(u_nearest, octantTexel(o, p), ivec4(best));
+    return best;
 }

@@ -15,5 +15,6 @@ void main()
     if (xf >= u_res.x || yf >= u_res.y || zf < 0 || zf >= u_res.z)
         return;
     ivec3 p = ivec3(unflip(xf, s.x, u_res.x), unflip(yf, s.y, u_res.y), unflip(zf, s.z, u_res.z));
-    propagateCell(o, s, p, ivec3(xf, yf, zf));
+    int upstreamX = xf > 0 ? imageLoad(u_nearest, octantTexel(o, p - ivec3(s.x, 0, 0))).x : -1;
+    propagateCell(o, s, p, ivec3(xf, yf, zf), upstreamX);
 }

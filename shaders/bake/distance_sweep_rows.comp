@@ -22,8 +22,9 @@ void main()
             int yf = d - zf;
             int y = unflip(yf, s.y, ny);
             int z = unflip(zf, s.z, nz);
+            int previous = -1;  // the row's last cell's nearest: its x candidate, in a register
             for (int xf = 0; xf < nx; ++xf)
-                propagateCell(o, s, ivec3(unflip(xf, s.x, nx), y, z), ivec3(xf, yf, zf));
+                previous = propagateCell(o, s, ivec3(unflip(xf, s.x, nx), y, z), ivec3(xf, yf, zf), previous);
         }
         memoryBarrierImage();
         barrier();
