@@ -232,7 +232,7 @@ def _run_distance(ctx: Context, grid: Grid, m: Mesh, columns, coverage, closed: 
     propagations' ``distance`` stage; what it makes joins ``resources`` (the caller frees)."""
     extra = upload_distance(ctx, grid, m, closed)
     resources.append(extra)
-    result = distance(ctx, grid, columns, coverage.covered, extra, method)
+    result = distance(ctx, grid, columns, coverage.covered, extra, method, occupied_box(grid, m))
     resources.append(result)
     return result
 

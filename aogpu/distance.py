@@ -32,7 +32,7 @@ import numpy as np
 from .errors import GridError
 from .gl.context import Context
 from .gl.dispatch import cell_groups, groups_for, indirect_args
-from .gl.octants import octant_layout, octant_texture, read_array, read_octants
+from .gl.octants import clear_texture, octant_layout, octant_texture, read_array, read_octants
 from .grid import Grid, N_OCTANTS
 from .mesh import Mesh
 from .sweep import _local_size, diagonal_chunks
@@ -197,10 +197,12 @@ def _set_metric(shader: moderngl.ComputeShader, grid: Grid) -> None:
 
 
 def distance(ctx: Context, grid: Grid, columns: MeshUpload, covered: moderngl.Buffer, upload: DistanceUpload,
-             method: str = "rows") -> DistanceResult:
+             method: str = "rows", box: Optional[np.ndarray] = None) -> DistanceResult:
     """Run the distance passes; ``columns`` is the voxeliser's ``"columns"`` upload of the same
     mesh and ``covered`` its coverage (cells uint32). ``method`` is the propagation layout,
-    ``"rows"`` or ``"planes"`` (``aogpu.sweep.choose_method``). Returns GPU buffers."""
+    ``"rows"`` or ``"planes"`` (``aogpu.sweep.choose_method``). ``box`` (2, 3), a cell box
+    holding every covered cell (:func:`aogpu.voxelize.occupied_box`; default the whole grid),
+    lets the propagation skip the cells with none upstream. Returns GPU buffers."""
     gl = ctx.gl
     n = grid.n_cells
     nx, ny, nz = grid.resolution
@@ -208,8 +210,9 @@ def distance(ctx: Context, grid: Grid, columns: MeshUpload, covered: moderngl.Bu
     try:
         buf["seed_distance"] = gl.buffer(np.full(n, 0x7F800000, dtype=np.uint32).tobytes())  # +inf
         buf["seed_triangle"] = gl.buffer(np.full(n, _NO_TRIANGLE, dtype=np.uint32).tobytes())
-        # every texel is written by the propagation (it skips nothing)
+        # -1 (none) where the propagation skips a cell with no occupied cell upstream
         buf["nearest"] = octant_texture(ctx, grid.resolution, "i4", clear=False)
+        clear_texture(ctx, buf["nearest"], -1)  # packCell's none
         buf["nearest_cell"] = gl.buffer(reserve=4 * n)
         buf["winding"] = gl.buffer(reserve=4 * n)
         buf["distance"] = gl.buffer(reserve=4 * n)
@@ -267,6 +270,10 @@ def distance(ctx: Context, grid: Grid, columns: MeshUpload, covered: moderngl.Bu
             shader = ctx.compute("bake/distance_sweep_planes.comp")
         shader["u_res"].value = grid.resolution
         shader["u_octant_step"].value = octant_layout(grid.resolution).step
+        if box is None:
+            box = np.array([[0, 0, 0], [nx - 1, ny - 1, nz - 1]])
+        shader["u_occupied_lo"].value = tuple(int(v) for v in box[0])
+        shader["u_occupied_hi"].value = tuple(int(v) for v in box[1])
         _set_metric(shader, grid)
         if method == "rows":
             for d0, d1 in diagonal_chunks(grid, local):  # the sweep's loop budget holds

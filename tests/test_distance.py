@@ -13,7 +13,7 @@ from aogpu.gpu_evaluate import volume_distance_gpu
 from aogpu.mesh import load_mesh
 from aogpu.options import BakeOptions
 from aogpu.reference import distance as rd
-from aogpu.voxelize import grid_vertices, read_covered, upload, voxelize
+from aogpu.voxelize import grid_vertices, occupied_box, read_covered, upload, voxelize
 
 
 def icosphere(radius=1.0, subdivisions=2, center=(0.0, 0.0, 0.0)):
@@ -27,11 +27,13 @@ def open_bowl():
     return load_mesh((m.vertices, m.faces[keep]))
 
 
-def run_gpu(ctx, mesh, grid, method="rows"):
+def run_gpu(ctx, mesh, grid, method="rows", skip=True):
+    """The GPU's field and intermediates; ``skip``: as a bake runs it, the propagation skipping
+    the cells with no occupied cell upstream (the occupied box), else computing every cell."""
     cols = upload(ctx, grid, mesh, "columns")
     cov = voxelize(ctx, grid, cols)
     extra = ds.upload_distance(ctx, grid, mesh, ds.is_closed(mesh))
-    result = ds.distance(ctx, grid, cols, cov.covered, extra, method)
+    result = ds.distance(ctx, grid, cols, cov.covered, extra, method, occupied_box(grid, mesh) if skip else None)
     try:
         out = ds.read_distance(grid, result, everything=True)
         out["covered"] = read_covered(grid, cov)
@@ -158,11 +160,13 @@ def test_reference_accuracy_and_sign_on_a_sphere():
     assert inside.sum() > 100
 
 
-@pytest.mark.parametrize("method", ["rows", "planes"])
-def test_gpu_matches_reference(ctx, method):
+@pytest.mark.parametrize("method, skip", [("rows", True), ("planes", True), ("rows", False)])
+def test_gpu_matches_reference(ctx, method, skip):
     mesh = icosphere(1.0, 2, center=(0.1, -0.2, 0.05))
     grid = BakeOptions(resolution=(19, 14, 17)).grid(mesh)  # non-cubic cells, odd sizes
-    gpu = run_gpu(ctx, mesh, grid, method)
+    box = occupied_box(grid, mesh)
+    assert np.all(box[0] > 0) and np.all(box[1] < np.array(grid.resolution) - 1)  # something to skip
+    gpu = run_gpu(ctx, mesh, grid, method, skip)
     ref = rd.distance_field(grid, grid_vertices(grid, mesh), mesh.faces, closed=True)
     assert np.array_equal(gpu["covered"], ref["occupied"])
     assert np.array_equal(gpu["nearest"], ref["nearest"])  # the integer propagation: exact

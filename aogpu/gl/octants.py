@@ -141,19 +141,21 @@ def read_array(source: moderngl.Buffer | moderngl.Texture3D, shape: tuple[int, .
     return out
 
 
-def clear_texture(ctx, texture: moderngl.Texture3D) -> None:
-    """Set every texel of a one-channel texture to 0: ``glClearTexImage`` where the context
-    can name it (EGL, OSMesa), else an upload from a cleared buffer (a window's context)."""
+def clear_texture(ctx, texture: moderngl.Texture3D, bits: int = 0) -> None:
+    """Set every texel of a one-channel 4-byte texture to the 32-bit word ``bits`` (default 0;
+    -1 and ``0xFFFFFFFF`` are the same word): ``glClearTexImage`` where the context can name
+    it (EGL, OSMesa), else an upload from a filled buffer (a window's context)."""
+    word = (int(bits) & 0xFFFFFFFF).to_bytes(4, "little")
     address = ctx.gl_function("glClearTexImage")
     if address:
         clear = _CLEAR_TEX_IMAGE(address)
-        zero = (ctypes.c_uint32 * 4)()
+        value = (ctypes.c_uint32 * 4)(int.from_bytes(word, "little"))
         fmt, kind = _CLEAR_FORMATS[texture.dtype]  # GL_RED(_INTEGER), GL_FLOAT / (UNSIGNED_)INT
-        clear(texture.glo, 0, fmt, kind, ctypes.cast(zero, ctypes.c_void_p))
+        clear(texture.glo, 0, fmt, kind, ctypes.cast(value, ctypes.c_void_p))
         return
-    zeros = ctx.gl.buffer(reserve=4 * int(np.prod(texture.size)))
+    filled = ctx.gl.buffer(reserve=4 * int(np.prod(texture.size)))
     try:
-        zeros.clear()
-        texture.write(zeros)
+        filled.clear(chunk=word)
+        texture.write(filled)
     finally:
-        zeros.release()
+        filled.release()

@@ -14,8 +14,9 @@ layout(r8ui, binding = 2) readonly uniform uimage3D u_occupied;           // dis
 layout(r32i, binding = 1) coherent uniform iimage3D u_nearest;            // octant texels, packCell or -1
 
 uniform ivec3 u_res;  // (nx, ny, nz)
-
-int unflip(int f, int s, int n) { return s > 0 ? f : n - 1 - f; }
+// The flipped frame, and the occupied box: a cell before firstCell on any axis has no
+// occupied cell upstream, so its nearest stays the -1 the image was cleared to, uncomputed.
+#include "bake/sweep_frame.glsl"
 
 // One upstream candidate: the neighbour one step `st` (flipped frame) against the sweep.
 #define DISTANCE_TRY(st)                                                              \

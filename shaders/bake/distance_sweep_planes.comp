@@ -14,6 +14,8 @@ void main()
     int zf = u_plane - xf - yf;
     if (xf >= u_res.x || yf >= u_res.y || zf < 0 || zf >= u_res.z)
         return;
+    if (u_occupied_hi.x < u_occupied_lo.x || any(lessThan(ivec3(xf, yf, zf), firstCell(s))))
+        return;  // no occupied cell upstream: it keeps -1
     ivec3 p = ivec3(unflip(xf, s.x, u_res.x), unflip(yf, s.y, u_res.y), unflip(zf, s.z, u_res.z));
     int upstreamX = xf > 0 ? imageLoad(u_nearest, octantTexel(o, p - ivec3(s.x, 0, 0))).x : -1;
     propagateCell(o, s, p, ivec3(xf, yf, zf), upstreamX);

@@ -16,24 +16,13 @@ layout(r32ui, binding = 0) readonly uniform uimage3D u_seeds;  // octant texels,
 layout(r32f, binding = 1) coherent uniform image3D u_swept;    // octant texels
 
 uniform ivec3 u_res;           // (nx, ny, nz)
-uniform ivec3 u_occupied_lo;   // inclusive box of cells any triangle can touch (grid frame)
-uniform ivec3 u_occupied_hi;
+#include "bake/sweep_frame.glsl"
 
 float seedValue(int o, int x, int y, int z)
 {
     return uintBitsToFloat(imageLoad(u_seeds, octantTexel(o, ivec3(x, y, z))).x);
 }
 
-// First computed cell of octant o in its flipped frame.
-ivec3 firstCell(ivec3 s)
-{
-    return ivec3(s.x > 0 ? u_occupied_lo.x : u_res.x - 1 - u_occupied_hi.x,
-                 s.y > 0 ? u_occupied_lo.y : u_res.y - 1 - u_occupied_hi.y,
-                 s.z > 0 ? u_occupied_lo.z : u_res.z - 1 - u_occupied_hi.z);
-}
-
-// Flipped-frame coordinate back to the grid.
-int unflip(int f, int s, int n) { return s > 0 ? f : n - 1 - f; }
 
 // AO_EXCLUDE_SELF 1: Willmott's self-occlusion-free variant. A cell stores what its upstream
 // neighbours show it, out = C(a', b', c') with a' = seed_a + (1 - seed_a) * out_a, leaving its
