@@ -7,7 +7,8 @@ Passes (``shaders/bake/distance_*.comp``; numpy mirror :mod:`aogpu.reference.dis
 2. **propagate**: Danielsson's vector propagation over the 8 octant sweeps, in the occlusion
    sweep's wavefront layouts (``"rows"`` or ``"planes"``, identical results): each cell keeps
    the nearest occupied cell among itself and its 3 upstream neighbours' choices (the rows
-   layout holds the x neighbour's in a register). It reads the coverage, and the resolve the
+   layout holds the x neighbour's in a register), skipping, as the sweep does, the cells whose
+   upstream cone misses the occupied box (they keep -1). It reads the coverage, and the resolve the
    seed triangles, from images that ``distance_occupancy.comp`` copies them to, and the refine
    the resolve's triangles from an image: on llvmpipe a storage-buffer load loops over the
    SIMD lanes (teapot 64³: the passes 1.4x faster than with the buffers);

@@ -63,6 +63,23 @@ def test_clear_with_and_without_gl_clear_tex_image(ctx, monkeypatch):
     assert ctx.gl_function("glClearTexImage") != 0  # EGL or OSMesa names it
 
 
+def test_clear_to_a_word_with_and_without_gl_clear_tex_image(ctx, monkeypatch):
+    # The distance propagation's packed cells start at -1 (none) for the cells it skips.
+    res = (6, 5, 4)
+    tex = upload_octants(ctx, res, np.ones((8, 4, 5, 6), np.float32), "i4")
+    try:
+        for window in (False, True):
+            if window:
+                monkeypatch.setattr(ctx, "gl_function", lambda name: 0)
+            tex.write(np.zeros(int(np.prod(tex.size)), np.int32).tobytes())
+            clear_texture(ctx, tex, -1)
+            assert np.all(read_octants(tex, res, np.int32) == -1)
+            clear_texture(ctx, tex, 0x12345678)
+            assert np.all(read_octants(tex, res, np.int32) == 0x12345678)
+    finally:
+        tex.release()
+
+
 def test_scratch_is_reused_per_size_and_released_with_the_context():
     def released(texture):
         return isinstance(texture.mglo, moderngl.InvalidObject)
