@@ -146,8 +146,7 @@ def bake(mesh: MeshSource, options: Union[BakeOptions, Resolution, None] = None,
     if opts.propagation == "solid-angle":
         methods = ("columns", "solid-angle")
         distance_method = sweep_stage.choose_method(ctx, opts.sweep_method) if opts.distance else None
-        data, field = _run_solid_angle(ctx, grid, m, opts.two_sided, timings, distance_method, closed,
-                                       opts.composition)
+        data, field = _run_solid_angle(ctx, grid, m, opts, timings, distance_method, closed)
         octants = None
     else:
         methods = (voxelize_stage.choose_method(ctx, opts.voxelize_method),
@@ -212,7 +211,7 @@ def _run_stages(ctx: Context, grid: Grid, m: Mesh, methods: tuple[str, str], opt
                 columns = mesh_gpu if mesh_gpu.method == "columns" else upload(ctx, grid, m, "columns")
                 if columns is not mesh_gpu:
                     resources.append(columns)
-                result = _run_distance(ctx, grid, m, columns, coverage, closed, methods[1], resources)
+                result = _run_distance(ctx, grid, m, columns, coverage, closed, methods[1], resources, box)
         with _stage(ctx, timings, "encode"):
             texture = encode_to_buffer(ctx, grid, swept)  # read back only: no 3D texture needed
             resources.append(texture)
@@ -227,18 +226,19 @@ def _run_stages(ctx: Context, grid: Grid, m: Mesh, methods: tuple[str, str], opt
 
 
 def _run_distance(ctx: Context, grid: Grid, m: Mesh, columns, coverage, closed: bool, method: str,
-                  resources: list):
+                  resources: list, box: Optional[np.ndarray] = None):
     """The distance passes on the voxeliser's ``"columns"`` upload and its coverage, both
-    propagations' ``distance`` stage; what it makes joins ``resources`` (the caller frees)."""
+    propagations' ``distance`` stage; what it makes joins ``resources`` (the caller frees).
+    ``box``, the occupied box (``skip_empty``), lets the propagation skip empty cones."""
     extra = upload_distance(ctx, grid, m, closed)
     resources.append(extra)
-    result = distance(ctx, grid, columns, coverage.covered, extra, method, occupied_box(grid, m))
+    result = distance(ctx, grid, columns, coverage.covered, extra, method, box)
     resources.append(result)
     return result
 
 
-def _run_solid_angle(ctx: Context, grid: Grid, m: Mesh, two_sided: bool, timings: dict,
-                     distance_method: Optional[str] = None, closed: bool = False, composition: str = "bands"
+def _run_solid_angle(ctx: Context, grid: Grid, m: Mesh, opts: BakeOptions, timings: dict,
+                     distance_method: Optional[str] = None, closed: bool = False
                      ) -> tuple[np.ndarray, Optional[np.ndarray]]:
     """The solid-angle stages under the sweep's stage names: ``voxelize`` the clipped-area sums,
     ``sweep`` the pyramid and its level sums, whose last pass writes the texture (``encode`` 0).
@@ -253,17 +253,18 @@ def _run_solid_angle(ctx: Context, grid: Grid, m: Mesh, two_sided: bool, timings
             resources.append(mesh_gpu)
         with _stage(ctx, timings, "voxelize"):
             own = (propagate_stage.own_cell_target(grid, working)
-                   if composition in OWN_CELL_COMPOSITIONS else None)
-            sums = propagate_stage.area_sums(ctx, grid, mesh_gpu, two_sided, working, own)
+                   if opts.composition in OWN_CELL_COMPOSITIONS else None)
+            sums = propagate_stage.area_sums(ctx, grid, mesh_gpu, opts.two_sided, working, own)
         with _stage(ctx, timings, "sweep"):
-            texture = propagate_stage.propagate_sums(ctx, grid, sums, working, composition, own)
+            texture = propagate_stage.propagate_sums(ctx, grid, sums, working, opts.composition, own)
             resources.append(texture)
         result = None
         if distance_method is not None:
             with _stage(ctx, timings, DISTANCE_STAGE):
-                coverage = voxelize(ctx, grid, mesh_gpu, two_sided)
+                coverage = voxelize(ctx, grid, mesh_gpu, opts.two_sided)
                 resources.append(coverage)
-                result = _run_distance(ctx, grid, m, mesh_gpu, coverage, closed, distance_method, resources)
+                box = occupied_box(grid, m) if opts.skip_empty else None
+                result = _run_distance(ctx, grid, m, mesh_gpu, coverage, closed, distance_method, resources, box)
         timings["encode"] = 0.0
         with _stage(ctx, timings, "readback"):
             data = read_volume(grid, texture)

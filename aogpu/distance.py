@@ -300,6 +300,8 @@ def distance(ctx: Context, grid: Grid, columns: MeshUpload, covered: moderngl.Bu
         _set_metric(shader, grid)
         shader.run(*groups)
         gl.memory_barrier()
+        for name in ("occupied", "seed_triangles"):  # read up to the resolve only
+            buf.pop(name).release()
 
         # 5. sign: winding numbers along rows (before refine, which applies it)
         buf["winding"].bind_to_storage_buffer(9)

@@ -47,7 +47,9 @@ def main() -> None:
         print(f"| {i} | {truth.ao[i]:.3f} | {before[i]:.3f} | {after[i]:.3f} | "
               f"{[round(float(u), 2) for u in truth.normals[i]]} | {[round(float(u), 2) for u in at]} |")
     i = worst[0]
+    # The trilinear lookup's 8 cells (clamped at the grid's edges, as the sampler is).
     corner = np.floor((truth.points[i] - grid.bounds[0]) / grid.cell_size - 0.5).astype(int)
+    corner = np.clip(corner, 0, np.array(grid.resolution) - 2)
     print(f"\nThe cells receiver {i} reads (x, y, z): D_hat and W, before -> after")
     for dz in (0, 1):
         for dy in (0, 1):

@@ -59,6 +59,23 @@ def test_own_cell_sums_match_the_reference(ctx, case, two_sided):
     assert np.all(reach[tuple((cells // 4).T)] & 2)
 
 
+@pytest.mark.parametrize("two_sided", [False, True])
+def test_lattice_triangles_through_cell_centres_match_the_reference(ctx, two_sided):
+    # Corners on a half-cell lattice put cell centres in triangles' planes and on the octant
+    # planes. There the part is seen edge on: nothing on either side. (A sign taken per octant
+    # piece from the fan's rounding noise once gave the reference up to 1.57 sr in F there.)
+    rng = np.random.default_rng(7)
+    corners = rng.integers(0, 9, size=(200, 3, 3)) * 0.5
+    corners = np.concatenate([corners, [[[0.5, 0.5, 3.0], [0.0, 0.0, 1.0], [1.0, 1.0, 2.0]]]])  # centre (0.5, 0.5, 2.5) in its plane
+    mesh = trimesh.Trimesh(corners.reshape(-1, 3), np.arange(len(corners) * 3).reshape(-1, 3), process=False)
+    front, back, direction, _, grid, m = _gpu_own(ctx, mesh, (4, 4, 4), [[0.0, 0.0, 0.0], [4.0, 4.0, 4.0]], two_sided)
+    want = own_cell_sums(grid, grid_vertices(grid, m), m.faces, two_sided)
+    assert want[:, :8].max() > 0.5 and np.all(np.isfinite(want))
+    np.testing.assert_allclose(front, want[:, :8], atol=3e-5)
+    np.testing.assert_allclose(direction, want[:, 16:19], atol=1e-5)
+    assert back.max() == 0.0
+
+
 def test_an_own_cell_saturates_at_an_octant_as_the_reference_clamps(ctx):
     # Three copies of a square just above a cell's centre: each nearly fills the 4 upper
     # octants, 3x OCTANT_SR in sum; both clamp each octant to OCTANT_SR (and the fixed-point

@@ -66,7 +66,7 @@ def measure(ctx: Context, path: Path, resolution: int, repeats: int = 5) -> dict
             t1 = time.perf_counter()
             if result is not None:
                 result.release()
-            result = ds.distance(ctx, grid, cols, cov.covered, extra, method)
+            result = ds.distance(ctx, grid, cols, cov.covered, extra, method, box)  # as a bake runs it
             ctx.gl.finish()
             t2 = time.perf_counter()
             swept.release()

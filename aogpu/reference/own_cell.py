@@ -92,17 +92,22 @@ def own_cell_sums(grid: Grid, grid_vertices: np.ndarray, faces: np.ndarray, two_
     for start in range(0, len(flat_all), _MAX_PAIRS):  # clipped polygons: bounded memory
         flat, pt = flat_all[start:start + _MAX_PAIRS], pt_all[start:start + _MAX_PAIRS]
         cell = np.stack([flat % nx, (flat // nx) % ny, flat // (nx * ny)], axis=1).astype(np.float64)
-        poly, count = clip_polygons(tri_all[pt], cell, cell == np.array([nx, ny, nz]) - 1)
+        tri = tri_all[pt]
+        poly, count = clip_polygons(tri, cell, cell == np.array([nx, ny, nz]) - 1)
         around = (poly - (cell + 0.5)[:, None, :]) * size
+        # A part is planar, so it faces the centre as its triangle does, decided once from the
+        # triangle's corners (> 0: a back face); in the triangle's plane (0) it is seen edge on
+        # and adds nothing. Per octant piece, a sign from the fan would be rounding noise there.
+        facing = np.einsum("pi,pi->p", tri[:, 0] - (cell + 0.5), np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]))
+        counted = (facing != 0.0) if two_sided else (facing < 0.0)
         for octant in range(8):
             signs = np.array([1.0 if (octant >> axis) & 1 else -1.0 for axis in range(3)])
             part, corners = around, count
             for axis in range(3):
                 part, corners = clip_halfspace(part, corners, np.eye(3)[axis] * signs[axis])
             omega, vector = polygon_solid_angles(part, corners)
-            front = np.abs(omega) if two_sided else np.maximum(-omega, 0.0)
-            out[:, octant] += np.bincount(flat, front, cells)
-            share = np.where(front > 0.0, 1.0, 0.0)  # front faces' direction only
+            share = counted.astype(np.float64)  # front faces only (every face where two-sided)
+            out[:, octant] += np.bincount(flat, np.abs(omega) * share, cells)
             for axis in range(3):
                 out[:, 16 + axis] += np.bincount(flat, 0.5 * vector[:, axis] * share, cells)
     out[:, :8] = np.minimum(out[:, :8], OCTANT_SR)

@@ -619,7 +619,7 @@ KEY_HELP = (
     (", . / M", "move slice / slice moves by itself"),
     ("1 2 3 4", "resolution 16 32 64 128 (re-bakes)"),
     ("C / D", "next combine function / two-sided"),
-    ("I", "propagation: sweep / solid angle / solid angle by visibility (re-bakes; contact shadows)"),
+    ("I", "propagation: sweep / solid angle / by visibility / + own cell (re-bakes; contact shadows)"),
     ("G / W / Enter", "voxelise method / sweep method / bake again"),
     ("L / Delete / drop a file", "load next mesh in folder / remove selected / load it"),
     ("P / F / R", "screenshot / frame all / reset camera"),

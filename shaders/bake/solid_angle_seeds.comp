@@ -25,6 +25,12 @@ layout(std430, binding = 0) buffer Sums { uint sums[]; };                     //
 #define PAIR_LIST_BINDING 4
 #include "bake/pair_list.glsl"
 
+#ifndef AO_TWO_SIDED
+#define AO_TWO_SIDED 0
+#endif
+#ifndef SA_SEED_PASS
+#define SA_SEED_PASS 1
+#endif
 #ifndef SA_OWN
 #define SA_OWN 0   // 1: also each cell's own surface, exactly (composition "visibility-finer-own")
 #endif
@@ -39,12 +45,6 @@ layout(std430, binding = 6) buffer Reach { uint reach[]; };            // solid_
 uniform int u_triangles;
 uniform float u_fixed_scale;
 
-#ifndef AO_TWO_SIDED
-#define AO_TWO_SIDED 0
-#endif
-#ifndef SA_SEED_PASS
-#define SA_SEED_PASS 1
-#endif
 
 // depthOf(p, axis) comes from bake/voxelize_common.glsl.
 
