@@ -438,12 +438,11 @@ def _compose_visibility(ctx: Context, grid: Grid, scatter: _Scatter, working: Wo
     last = receiver_grid(top)
     # The volume grid's sums and the coarser grids' results are the bands' roles (the same
     # sizes): a context that bakes both compositions keeps one set of its largest buffers.
-    parts = []
-    for g in range(last + 1):
-        if g == 0 and own is not None:
-            parts.append(own.part)
-            continue
-        part = working.buffer("part 0" if g == 0 else f"visibility part {g}", PART_BYTES * int(np.prod(shapes[g])))
+    # Without own cells the volume grid starts from the same roles, cleared (own_cell_target).
+    start = own if own is not None else own_cell_target(grid, working)
+    parts = [start.part]
+    for g in range(1, last + 1):
+        part = working.buffer(f"visibility part {g}", PART_BYTES * int(np.prod(shapes[g])))
         part.clear()
         parts.append(part)
     # The volume's grid has no total of its own (its sums are one); those above do.
@@ -453,13 +452,8 @@ def _compose_visibility(ctx: Context, grid: Grid, scatter: _Scatter, working: Wo
     # Where the scatters onto the volume's grid reach (bit 1, as the compositions read it),
     # when none of them is the top level's (which reaches every receiver unrecorded): the
     # cap passes and the last composition read no sums elsewhere.
-    reach_res = _reach_blocks(grid)
+    reach, reach_res = start.reach, start.blocks
     masked = last >= 1
-    if own is not None:
-        reach = own.reach
-    else:
-        reach = working.buffer("reach", 4 * int(np.prod(reach_res)))
-        reach.clear()
 
     def cap_pass(g: int) -> None:
         mode = min(g, 2)

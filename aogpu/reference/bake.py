@@ -31,8 +31,7 @@ SUMMARIES = ("tensor", "axes")
 #: Compositions of the reference's solid-angle levels: the GPU's and stop 25's
 #: (:data:`.propagate.COMPOSITIONS`), and the near-to-far visibility prototypes on the tensor
 #: summary (:data:`.propagate_visibility.COMPOSITION_RECEIVERS`).
-COMPOSITIONS = solid_angle.COMPOSITIONS + tuple(c for c in propagate_visibility.COMPOSITION_RECEIVERS
-                                               if c not in solid_angle.COMPOSITIONS)
+COMPOSITIONS = solid_angle.COMPOSITIONS + tuple(propagate_visibility.COMPOSITION_RECEIVERS)
 
 
 def bake(mesh: MeshSource, options: Union[BakeOptions, Resolution, None] = None, *, summary: str = "tensor",
