@@ -18,15 +18,21 @@ uniform ivec3 u_res;  // (nx, ny, nz)
 // occupied cell upstream, so its nearest stays the -1 the image was cleared to, uncomputed.
 #include "bake/sweep_frame.glsl"
 
-// One upstream candidate: the neighbour one step `st` (flipped frame) against the sweep.
-#define DISTANCE_TRY(st)                                                              \
-    if (all(greaterThanEqual(f, st))) {                                              \
-        int cand = imageLoad(u_nearest, octantTexel(o, p - (st) * s)).x;              \
-        if (cand >= 0) {                                                              \
-            float cost = offsetCost(unpackCell(cand) - p);                            \
-            if (cost < bestCost) { best = cand; bestCost = cost; }                    \
-        }                                                                             \
+// Candidate `cand` (packCell, or -1 for none) for cell p: kept if strictly nearer.
+void tryCandidate(int cand, ivec3 p, inout int best, inout float bestCost)
+{
+    if (cand >= 0) {
+        float cost = offsetCost(unpackCell(cand) - p);
+        if (cost < bestCost) { best = cand; bestCost = cost; }
     }
+}
+
+// The nearest cell of the neighbour one step `st` (flipped frame) against the sweep, or -1
+// outside the grid.
+int upstream(int o, ivec3 s, ivec3 p, ivec3 f, ivec3 st)
+{
+    return all(greaterThanEqual(f, st)) ? imageLoad(u_nearest, octantTexel(o, p - st * s)).x : -1;
+}
 
 // Propagate cell p (grid frame) of octant o, f its flipped coordinates, s the octant sign;
 // upstreamX is the x neighbour's nearest cell (-1 where f.x is 0), which a row walker holds
@@ -36,12 +42,9 @@ int propagateCell(int o, ivec3 s, ivec3 p, ivec3 f, int upstreamX)
 {
     int best = imageLoad(u_occupied, p).x != 0u ? packCell(p) : -1;
     float bestCost = best >= 0 ? 0.0 : 1.0 / 0.0;
-    if (upstreamX >= 0) {
-        float cost = offsetCost(unpackCell(upstreamX) - p);
-        if (cost < bestCost) { best = upstreamX; bestCost = cost; }
-    }
-    DISTANCE_TRY(ivec3(0, 1, 0))
-    DISTANCE_TRY(ivec3(0, 0, 1))
+    tryCandidate(upstreamX, p, best, bestCost);
+    tryCandidate(upstream(o, s, p, f, ivec3(0, 1, 0)), p, best, bestCost);
+    tryCandidate(upstream(o, s, p, f, ivec3(0, 0, 1)), p, best, bestCost);
     imageStore(u_nearest, octantTexel(o, p), ivec4(best));
     return best;
 }

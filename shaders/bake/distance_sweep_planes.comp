@@ -17,6 +17,6 @@ void main()
     if (u_occupied_hi.x < u_occupied_lo.x || any(lessThan(ivec3(xf, yf, zf), firstCell(s))))
         return;  // no occupied cell upstream: it keeps -1
     ivec3 p = ivec3(unflip(xf, s.x, u_res.x), unflip(yf, s.y, u_res.y), unflip(zf, s.z, u_res.z));
-    int upstreamX = xf > 0 ? imageLoad(u_nearest, octantTexel(o, p - ivec3(s.x, 0, 0))).x : -1;
-    propagateCell(o, s, p, ivec3(xf, yf, zf), upstreamX);
+    ivec3 f = ivec3(xf, yf, zf);
+    propagateCell(o, s, p, f, upstream(o, s, p, f, ivec3(1, 0, 0)));
 }
